@@ -1,0 +1,445 @@
+"""The paper's depth-pitch double-loop controllers: SMC (Sec. 3) and adaptive SMC (Sec. 4).
+
+Each vehicle's controller uses only its own measurements and its :class:`Inbox`
+(what its in-neighbours and, where connected, the virtual leader sent).  The
+code is batched: own measurements have shape ``(B, N)``.
+
+Interpretations of the paper (each argued in ``docs/paper_mapping.md``):
+
+* (18)/(24): the angle of attack is ``alpha = atan2(w, u)``; with it
+  ``z_dot = -V sin(theta - alpha)`` holds exactly for the kinematics (8).  The
+  paper's ``arctan(-w/u)`` has the wrong sign for NED.
+* (24)/(25): the exact ``arcsin`` is kept, fed with the saturated depth error of
+  (25); ``|mu|`` is limited to ``sin(max_path_angle)`` (the guard for |mu| > 1).
+* (26)-(31): ``theta_d`` is the filter output of (26) in the depth loop, while
+  (28) calls the neighbour-weighted pitch ``theta_d`` as well.  We define the
+  coordinated pitch error on the *pitch tracking errors*
+  ``eps_i = theta_i - theta_d,i``:  ``e_i = eps_i - sum_j a_ij eps_j`` with
+  ``eps_0 = 0`` for the virtual leader, i.e. ``e = L (theta - theta_d)``.
+  This is (30) and (31) at once; the literal ``e = L theta`` would make the
+  followers copy the first vehicle's pitch and keep their initial depth offsets.
+* (34)/(37): the neighbours' accelerations ``sum_j a_ij eps_ddot_j`` are dropped,
+  as in the paper, and act as a matched disturbance that the switching gain
+  must dominate; the neighbours' rates (the paper's ``Lambda L q``) are kept.
+* (37): ``c = 1/b`` with the nominal ``b``.  Since ``M_delta < 0`` makes
+  ``b < 0``, ``c < 0`` (the paper's ``c_i > 0`` cannot hold).
+* (65): the adaptation law is sign-corrected for ``b < 0``
+  (``c_hat_dot = -k2 sgn(b) sigma X``) and the Lyapunov function uses ``|b|``.
+  ``sigma`` is the paper's ``(L^{-1} S)_i``; under our error definition
+  ``L^{-1} S = xi`` with ``xi_i = eps_dot_i + lambda eps_i`` (eqs. (48)-(54)), which
+  vehicle i computes from its own data: ``adaptation_signal="xi"`` (default)
+  is the paper's law computed locally; ``"centralised"`` solves ``L^{-1} S``
+  over the whole fleet (needs every vehicle's surface: only for the core
+  simulator); ``"surface"`` uses ``sigma_i = s_i``, the usual decentralised law.
+* Parameter projection keeps ``c_hat`` of the nominal sign and within
+  ``c_bounds`` times the nominal value, and ``N_hat`` within ``[0, n_max]``;
+  an optional dead zone pauses adaptation while ``|s_i|`` is small (standard
+  robustness modifications: with ``sgn`` switching ``|s|`` never reaches 0 in
+  discrete time, so an unprojected ``N_hat`` would grow without bound).
+
+What a vehicle sends (its packet, :mod:`auv_coord_env.comms`): depth, depth
+rate, pitch, pitch rate, and as its two message floats its pitch reference
+``theta_d`` and reference rate ``theta_dot_d`` for the *next* step, scaled by
+:data:`MESSAGE_SCALE` into [-1, 1].  Neighbours reconstruct ``eps_j`` and
+``eps_dot_j`` from these.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from ..comms import Inbox
+from ..dynamics.vehicle import PitchModel
+
+__all__ = [
+    "MESSAGE_DIM",
+    "MESSAGE_SCALE",
+    "DepthLoopGains",
+    "SMCGains",
+    "AdaptationGains",
+    "OwnMeasurements",
+    "ControlTerms",
+    "SlidingModeController",
+    "AdaptiveSlidingModeController",
+    "encode_message",
+    "decode_message",
+]
+
+MESSAGE_DIM = 2
+#: [rad, rad/s]: theta_d and theta_dot_d are sent divided by these (so |m| <= 1).
+MESSAGE_SCALE = np.array([math.pi / 2, math.pi / 2])
+
+
+def encode_message(theta_d: np.ndarray, theta_d_rate: np.ndarray) -> np.ndarray:
+    """Pack the pitch reference into the message channel, shape (..., 2)."""
+    return np.stack([theta_d / MESSAGE_SCALE[0], theta_d_rate / MESSAGE_SCALE[1]], axis=-1)
+
+
+def decode_message(message: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`encode_message`: (theta_d, theta_d_rate)."""
+    return message[..., 0] * MESSAGE_SCALE[0], message[..., 1] * MESSAGE_SCALE[1]
+
+
+def _positive(obj: object, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (np.all(np.isfinite(value)) and np.all(np.asarray(value) > 0)):
+            raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
+
+
+def _nonnegative(obj: object, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (np.all(np.isfinite(value)) and np.all(np.asarray(value) >= 0)):
+            raise ValueError(f"{name}: must be finite and >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class DepthLoopGains:
+    """Outer (depth) loop, eqs. (15)-(26).
+
+    lambda_z [1/s]: depth-error decay rate of (19) (paper: 0.05).
+    phi_z [m]: saturation width Phi_z of (25) (paper: not given; we use 10 m,
+    i.e. at most lambda_z * phi_z = 0.5 m/s commanded depth rate).
+    omega_theta [rad/s]: natural frequency of the critically damped reference
+    filter (26) (paper: not given; 0.5 rad/s, between the depth loop's 0.05 and
+    the pitch surface's lambda = 1).
+    max_path_angle [rad]: guard for (24): |mu| <= sin(max_path_angle) (30 deg).
+    """
+
+    lambda_z: float = 0.05
+    phi_z: float = 10.0
+    omega_theta: float = 0.5
+    max_path_angle: float = math.radians(30.0)
+
+    def __post_init__(self) -> None:
+        _positive(self, "lambda_z", "phi_z", "omega_theta")
+        if not 0 < self.max_path_angle < math.pi / 2:
+            raise ValueError(
+                f"max_path_angle: must be in (0, pi/2) rad, got {self.max_path_angle!r}"
+            )
+
+
+@dataclass(frozen=True)
+class SMCGains:
+    """Inner (pitch) loop, eqs. (33)-(37).
+
+    lam [1/s]: sliding-surface slope lambda_i (paper: 1).
+    t [1/s]: proportional reaching gain t_i of (36) (paper: 0.05).
+    k [rad/s^2]: switching gain k_i of (36) (paper: 10).
+    n [rad/s^2]: robust gain N of (37) for the disturbance bound (paper: not
+    given; 0).  For the adaptive law it is the initial N_hat.
+    boundary_layer [rad/s]: 0 (default, the paper's sgn) or the width phi of
+    sat(s/phi) replacing sgn(s).
+    """
+
+    lam: float = 1.0
+    t: float = 0.05
+    k: float = 10.0
+    n: float = 0.0
+    boundary_layer: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "lam")
+        _nonnegative(self, "t", "k", "n", "boundary_layer")
+
+
+@dataclass(frozen=True)
+class AdaptationGains:
+    """Adaptation laws (65) with projection; the paper gives no values.
+
+    k1: rates for a1..a5 (shape (5,)), k2 for c_hat, k3 for N_hat.
+    c_bounds: c_hat stays within [c_bounds[0], c_bounds[1]] times the nominal c.
+    n_max [rad/s^2]: N_hat is projected onto [0, n_max].
+    adaptation_deadzone [rad/s]: no adaptation while |s_i| is below it (0: off).
+    adaptation_signal: "xi" | "centralised" | "surface" (see module docstring).
+    """
+
+    k1: tuple[float, float, float, float, float] = (0.05, 2.0, 2.0, 2.0, 1.0)
+    k2: float = 0.002
+    k3: float = 0.5
+    c_bounds: tuple[float, float] = (0.25, 4.0)
+    n_max: float = 10.0
+    adaptation_deadzone: float = 0.0
+    adaptation_signal: str = "xi"
+
+    def __post_init__(self) -> None:
+        if len(self.k1) != 5:
+            raise ValueError(f"k1: needs 5 rates (a1..a5), got {len(self.k1)}")
+        _nonnegative(self, "k1", "k2", "k3", "n_max", "adaptation_deadzone")
+        lo, hi = self.c_bounds
+        if not (0 < lo <= 1 <= hi and math.isfinite(hi)):
+            raise ValueError(f"c_bounds: need 0 < low <= 1 <= high < inf, got {self.c_bounds!r}")
+        if self.adaptation_signal not in ("xi", "centralised", "surface"):
+            raise ValueError(
+                "adaptation_signal: must be 'xi', 'centralised' or 'surface', "
+                f"got {self.adaptation_signal!r}"
+            )
+
+
+@dataclass
+class OwnMeasurements:
+    """A vehicle's own sensors (Assumption 1), each shape (B, N)."""
+
+    u: np.ndarray  # surge velocity [m/s] (Doppler log)
+    w: np.ndarray  # heave velocity [m/s]
+    q: np.ndarray  # pitch rate [rad/s]
+    z: np.ndarray  # depth [m]
+    theta: np.ndarray  # pitch [rad]
+
+    @classmethod
+    def from_state(cls, x: np.ndarray) -> OwnMeasurements:
+        """From a plant state of shape (B, N, 6)."""
+        return cls(u=x[..., 0], w=x[..., 1], q=x[..., 2], z=x[..., 4], theta=x[..., 5])
+
+
+@dataclass
+class ControlTerms:
+    """Signals of one control step, for logging and figures; each shape (B, N)."""
+
+    rudder: np.ndarray  # commanded rudder before the actuator [rad]
+    depth_error: np.ndarray  # coordinated depth error z_tilde, eq. (15) [m]
+    theta_f: np.ndarray  # pitch command, eq. (24)/(25) [rad]
+    theta_d: np.ndarray  # filtered pitch reference, eq. (26) [rad]
+    pitch_error: np.ndarray  # coordinated pitch error e, eq. (27)/(30) [rad]
+    surface: np.ndarray  # sliding surface s, eq. (33) [rad/s]
+    xi: np.ndarray  # own xi = eps_dot + lambda eps, eq. (48) [rad/s]
+
+
+@dataclass
+class _State:
+    theta_d: np.ndarray
+    theta_d_rate: np.ndarray
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+class SlidingModeController:
+    """Coordinated depth SMC, eqs. (15)-(37), for a batch of vehicles.
+
+    Parameters
+    ----------
+    model
+        The controller's *nominal* pitch model (a1..a5, b), e.g.
+        ``vehicle.pitch_model()``; the plant may differ (model uncertainty).
+    depth, smc
+        Gains, see :class:`DepthLoopGains` and :class:`SMCGains`.
+    """
+
+    def __init__(
+        self,
+        model: PitchModel,
+        *,
+        depth: DepthLoopGains | None = None,
+        smc: SMCGains | None = None,
+    ) -> None:
+        if not isinstance(model, PitchModel):
+            raise TypeError(f"model: expected a PitchModel, got {type(model).__name__}")
+        if model.b == 0 or not np.isfinite(model.b):
+            raise ValueError(f"model.b: rudder effectiveness must be finite and non-zero, got {model.b}")
+        self.model = model
+        self.depth = depth or DepthLoopGains()
+        self.smc = smc or SMCGains()
+        self._state: _State | None = None
+
+    # ------------------------------------------------------------------ state
+    def reset(self, shape: tuple[int, ...]) -> None:
+        """Zero the reference filter (theta_d = theta_dot_d = 0) for a batch ``shape``.
+
+        Zero matches the empty message channel at the first step, so neighbours
+        and the vehicle agree on theta_d from the start.
+        """
+        self._state = _State(np.zeros(shape), np.zeros(shape), self._initial_extra(shape))
+
+    def _initial_extra(self, shape: tuple[int, ...]) -> dict[str, np.ndarray]:
+        return {}
+
+    @property
+    def state(self) -> _State:
+        if self._state is None:
+            raise RuntimeError("call reset(shape) before compute()")
+        return self._state
+
+    def message(self) -> np.ndarray:
+        """The message to broadcast: theta_d and its rate (already advanced), (B, N, 2)."""
+        return encode_message(self.state.theta_d, self.state.theta_d_rate)
+
+    # ------------------------------------------------------------- the loops
+    def _switch(self, s: np.ndarray) -> np.ndarray:
+        phi = self.smc.boundary_layer
+        return np.sign(s) if phi == 0 else np.clip(s / phi, -1.0, 1.0)
+
+    def _terms(self, own: OwnMeasurements, inbox: Inbox) -> dict[str, np.ndarray]:
+        st, g = self.state, self.depth
+        # Outer loop. (15)-(16): z_tilde_i = z_i - sum_j a_ij z_j, leader z_0 = z_d.
+        z_ref = inbox.leader_weight * inbox.leader_depth + inbox.neighbour_sum(inbox.depth)
+        z_ref_rate = (
+            inbox.leader_weight * inbox.leader_depth_rate + inbox.neighbour_sum(inbox.depth_rate)
+        )
+        z_tilde = own.z - z_ref
+        speed = np.hypot(own.u, own.w)
+        alpha = np.arctan2(own.w, own.u)  # (18), sign for NED (see module doc)
+        # (23)-(25): commanded depth rate with the saturation Phi_z, then the guard.
+        rate_cmd = z_ref_rate - g.lambda_z * g.phi_z * np.clip(z_tilde / g.phi_z, -1.0, 1.0)
+        mu_max = math.sin(g.max_path_angle)
+        mu = np.clip(rate_cmd / np.maximum(speed, 1e-6), -mu_max, mu_max)
+        theta_f = alpha - np.arcsin(mu)
+        # (26): theta_d_ddot = w^2 (theta_f - theta_d) - 2 w theta_d_dot.
+        om = g.omega_theta
+        theta_d_acc = om * om * (theta_f - st.theta_d) - 2.0 * om * st.theta_d_rate
+
+        # Inner loop. eps = theta - theta_d; neighbours' eps from their messages.
+        lam = self.smc.lam
+        eps = own.theta - st.theta_d
+        eps_rate = own.q - st.theta_d_rate
+        nb_theta_d, nb_theta_d_rate = decode_message(inbox.message)
+        nb_eps = inbox.pitch - nb_theta_d
+        nb_eps_rate = inbox.pitch_rate - nb_theta_d_rate
+        # (27)/(30)/(31): e = L (theta - theta_d), leader's eps_0 = 0.
+        e = eps - inbox.neighbour_sum(nb_eps)
+        e_rate = eps_rate - inbox.neighbour_sum(nb_eps_rate)
+        s = e_rate + lam * e  # (33)
+        y = np.stack(
+            [own.u * own.w, own.q, own.q * np.abs(own.q), np.sin(own.theta), np.cos(own.theta)],
+            axis=-1,
+        )  # regressor Y of (32)
+        return {
+            "z_tilde": z_tilde, "theta_f": theta_f, "theta_d_acc": theta_d_acc,
+            "e": e, "e_rate": e_rate, "s": s, "xi": eps_rate + lam * eps, "y": y,
+        }
+
+    def _advance_filter(self, theta_d_acc: np.ndarray, dt: float) -> None:
+        # The reference filter is advanced with its own exact step under a held
+        # theta_f (its input is sampled at the control instant, like the rudder).
+        st, om = self.state, self.depth.omega_theta
+        theta_f = st.theta_d + (theta_d_acc + 2.0 * om * st.theta_d_rate) / (om * om)
+        st.theta_d, st.theta_d_rate = _critically_damped_step(
+            st.theta_d, st.theta_d_rate, theta_f, om, dt
+        )
+
+    def _reach(self, s: np.ndarray, n_gain: np.ndarray | float) -> np.ndarray:
+        """Reaching law (36) plus the robust term of (37): -T s - (K + N) sw(s)."""
+        return -self.smc.t * s - (self.smc.k + n_gain) * self._switch(s)
+
+    def compute(
+        self,
+        own: OwnMeasurements,
+        inbox: Inbox,
+        dt: float,
+        *,
+        sigma: np.ndarray | None = None,
+    ) -> ControlTerms:
+        """Rudder command for this step; advances the controller state by ``dt`` [s].
+
+        ``sigma`` is only used by the adaptive controller's centralised variant.
+        """
+        tr = self._terms(own, inbox)
+        # (37): delta = c [ -T s - K sgn s - a Y - N sgn s + theta_d_ddot - Lambda L q ].
+        x_bracket = (
+            self._reach(tr["s"], self.smc.n)
+            - tr["y"] @ self.model.a
+            + tr["theta_d_acc"]
+            - self.smc.lam * tr["e_rate"]
+        )
+        rudder = x_bracket / self.model.b  # c = 1/b < 0
+        terms = self._log(tr, rudder)
+        self._advance_filter(tr["theta_d_acc"], dt)
+        return terms
+
+    def _log(self, tr: dict[str, np.ndarray], rudder: np.ndarray) -> ControlTerms:
+        return ControlTerms(
+            rudder=rudder, depth_error=tr["z_tilde"], theta_f=tr["theta_f"],
+            theta_d=self.state.theta_d.copy(), pitch_error=tr["e"], surface=tr["s"],
+            xi=tr["xi"],
+        )
+
+
+class AdaptiveSlidingModeController(SlidingModeController):
+    """Coordinated depth adaptive SMC, eqs. (64)-(65), for a batch of vehicles.
+
+    Estimates a_hat (initialised from the nominal ``model``), c_hat (from 1/b)
+    and N_hat (from ``smc.n``) online; see the module docstring for the sign
+    correction, the adaptation signal and the projection.
+    """
+
+    def __init__(
+        self,
+        model: PitchModel,
+        *,
+        depth: DepthLoopGains | None = None,
+        smc: SMCGains | None = None,
+        adaptation: AdaptationGains | None = None,
+    ) -> None:
+        super().__init__(model, depth=depth, smc=smc)
+        self.adaptation = adaptation or AdaptationGains()
+
+    def _initial_extra(self, shape: tuple[int, ...]) -> dict[str, np.ndarray]:
+        return {
+            "a_hat": np.broadcast_to(self.model.a, shape + (5,)).copy(),
+            "c_hat": np.full(shape, 1.0 / self.model.b),
+            "n_hat": np.full(shape, float(self.smc.n)),
+        }
+
+    @property
+    def estimates(self) -> dict[str, np.ndarray]:
+        """Current a_hat (B, N, 5), c_hat (B, N), N_hat (B, N)."""
+        return {k: v.copy() for k, v in self.state.extra.items()}
+
+    def compute(
+        self,
+        own: OwnMeasurements,
+        inbox: Inbox,
+        dt: float,
+        *,
+        sigma: np.ndarray | None = None,
+    ) -> ControlTerms:
+        ad, ex = self.adaptation, self.state.extra
+        tr = self._terms(own, inbox)
+        s = tr["s"]
+        # (64): X = -T s - K sgn s - a_hat Y - N_hat sgn s + theta_d_ddot - Lambda L q.
+        x_bracket = (
+            self._reach(s, ex["n_hat"])
+            - np.einsum("...j,...j->...", tr["y"], ex["a_hat"])
+            + tr["theta_d_acc"]
+            - self.smc.lam * tr["e_rate"]
+        )
+        rudder = ex["c_hat"] * x_bracket
+        terms = self._log(tr, rudder)
+
+        # (65), sign-corrected; sigma = (L^{-1} S)_i.
+        if ad.adaptation_signal == "xi":
+            sig = tr["xi"]
+        elif ad.adaptation_signal == "surface":
+            sig = s
+        else:
+            if sigma is None:
+                raise ValueError(
+                    "sigma: the 'centralised' adaptation needs sigma = L^-1 S from the "
+                    "fleet simulator; a single vehicle cannot compute it"
+                )
+            sig = sigma
+        active = (np.abs(s) >= ad.adaptation_deadzone).astype(float)
+        sig = sig * active
+        c_nom = 1.0 / self.model.b
+        ex["a_hat"] = ex["a_hat"] + dt * np.asarray(ad.k1) * sig[..., None] * tr["y"]
+        c_new = ex["c_hat"] - dt * ad.k2 * math.copysign(1.0, self.model.b) * sig * x_bracket
+        lo, hi = sorted((ad.c_bounds[0] * c_nom, ad.c_bounds[1] * c_nom))
+        ex["c_hat"] = np.clip(c_new, lo, hi)  # projection (documented)
+        ex["n_hat"] = np.clip(ex["n_hat"] + dt * ad.k3 * sig * self._switch(s), 0.0, ad.n_max)
+        self._advance_filter(tr["theta_d_acc"], dt)
+        return terms
+
+
+def _critically_damped_step(
+    x: np.ndarray, v: np.ndarray, target: np.ndarray, om: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact step of x'' = om^2 (target - x) - 2 om x' with target held for dt."""
+    ex = math.exp(-om * dt)
+    d = x - target
+    # d(t) = (d0 + (v0 + om d0) t) e^{-om t}
+    c1 = v + om * d
+    d_new = (d + c1 * dt) * ex
+    v_new = (c1 - om * (d + c1 * dt)) * ex
+    return target + d_new, v_new

@@ -1,0 +1,272 @@
+"""Reproduction of Section 5 of Wang & Zhang (2018): 3 AUVs, Figure 1 graph.
+
+The scenario (from the paper): initial depths 10, 12 and 8 m, common desired
+depth 20 m, gains lambda_z = 0.05, lambda = 1, k = 10, t = 0.05, rudder limit
+15 deg.  What the paper does not give, and we fix (docs/reproduction.md):
+
+* control step 0.05 s with 2 RK4 sub-steps; 300 s;
+* Phi_z = 10 m, omega_theta = 0.5 rad/s, N = 0, adaptation gains (see
+  :class:`~auv_coord_env.control.smc.AdaptationGains`);
+* the **model uncertainty**, fixed before any result was looked at: the plant's
+  pitch derivatives differ from the controllers' nominal Table-1 model by
+  M_uw (m_z^alpha) +20 %, M_uq (m_z^omega) -20 %, M_uud (m_z^delta) -20 %, and
+  the plant's centre of gravity sits 1 cm ahead of the centre of buoyancy
+  (x_G = 0.01 m: a 157 N m nose-down trim moment that the nominal model lacks).
+
+Four runs on the same plant: SMC and adaptive SMC with the paper's ``sgn``
+switching (the reproduction proper, keys ``smc`` and ``asmc``) and, as a
+documented variant, both with a boundary layer phi = k dt = 0.5 rad/s (the
+smallest width for which the discrete-time switching term is not a relay).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import metrics
+from ..control.smc import (
+    AdaptationGains,
+    AdaptiveSlidingModeController,
+    DepthLoopGains,
+    SlidingModeController,
+    SMCGains,
+)
+from ..dynamics.plant import coefficients, level_flight_state
+from ..dynamics.vehicle import PAPER_AUV, Vehicle
+from ..graph import CommGraph, figure1
+from ..sim.closed_loop import Trajectory, simulate
+from ..sim.schedule import DepthSchedule
+
+__all__ = [
+    "PaperSetup",
+    "MODEL_UNCERTAINTY",
+    "run_paper",
+    "trajectory_metrics",
+    "write_outputs",
+    "reproduce",
+]
+
+#: The plant-vs-model mismatch of the reproduction (fixed before looking at results).
+MODEL_UNCERTAINTY: dict[str, float] = {"M_uw": 1.2, "M_uq": 0.8, "M_uud": 0.8}
+TRIM_OFFSET_X_G = 0.01  # m
+
+
+def uncertain_plant(nominal: Vehicle = PAPER_AUV) -> Vehicle:
+    """The 'true' vehicle of the reproduction: nominal model plus the stated error."""
+    return nominal.scaled(**MODEL_UNCERTAINTY).replace(
+        x_g=TRIM_OFFSET_X_G, name=f"{nominal.name}+uncertainty"
+    )
+
+
+@dataclass(frozen=True)
+class PaperSetup:
+    """Everything that defines the Section 5 runs."""
+
+    graph: CommGraph = field(default_factory=figure1)
+    nominal: Vehicle = PAPER_AUV
+    plant: Vehicle = field(default_factory=uncertain_plant)
+    initial_depths: tuple[float, ...] = (10.0, 12.0, 8.0)
+    desired_depth: float = 20.0
+    duration: float = 300.0
+    dt: float = 0.05
+    substeps: int = 2
+    depth: DepthLoopGains = DepthLoopGains(lambda_z=0.05)
+    smc: SMCGains = SMCGains(lam=1.0, t=0.05, k=10.0)
+    adaptation: AdaptationGains = AdaptationGains()
+
+    def __post_init__(self) -> None:
+        if len(self.initial_depths) != self.graph.n_vehicles:
+            raise ValueError(
+                f"initial_depths: need {self.graph.n_vehicles} depths, got {len(self.initial_depths)}"
+            )
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration: must be > 0 s, got {self.duration!r}")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt: must be > 0 s, got {self.dt!r}")
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @property
+    def boundary_layer(self) -> float:
+        """phi = k dt: below it the discrete switching term k sat(s/phi) overshoots s = 0."""
+        return self.smc.k * self.dt
+
+    def controllers(self) -> dict[str, SlidingModeController]:
+        model = self.nominal.pitch_model()
+        bl = dataclasses.replace(self.smc, boundary_layer=self.boundary_layer)
+        return {
+            "smc": SlidingModeController(model, depth=self.depth, smc=self.smc),
+            "asmc": AdaptiveSlidingModeController(
+                model, depth=self.depth, smc=self.smc, adaptation=self.adaptation
+            ),
+            "smc_boundary_layer": SlidingModeController(model, depth=self.depth, smc=bl),
+            "asmc_boundary_layer": AdaptiveSlidingModeController(
+                model, depth=self.depth, smc=bl, adaptation=self.adaptation
+            ),
+        }
+
+    def initial_state(self) -> np.ndarray:
+        return level_flight_state(
+            (self.graph.n_vehicles,), self.plant.cruise_speed, np.array(self.initial_depths)
+        )
+
+
+def run_paper(setup: PaperSetup | None = None) -> dict[str, Trajectory]:
+    """Run every controller of the setup on the same plant; trajectories by name."""
+    setup = setup or PaperSetup()
+    plant = coefficients(setup.plant)
+    schedule = DepthSchedule.constant(setup.desired_depth)
+    return {
+        name: simulate(
+            ctrl, setup.graph, plant, setup.initial_state(), schedule,
+            dt=setup.dt, substeps=setup.substeps, n_steps=setup.n_steps,
+        )
+        for name, ctrl in setup.controllers().items()
+    }
+
+
+def trajectory_metrics(tr: Trajectory, rudder_limit: float) -> dict:
+    """The metrics of metrics.json for one run (see :func:`metrics.rollout_metrics`)."""
+    out = metrics.rollout_metrics(
+        tr.t, tr.depth, tr.desired_depth, tr.pitch, tr.rudder, tr.surface,
+        settle_band=0.2, surface_band=0.02, delta_max=rudder_limit,
+    )
+    out["finite"] = bool(np.all(np.isfinite(tr.x)))
+    return out
+
+
+LABELS = {
+    "smc": "SMC (paper gains, sgn)",
+    "asmc": "Adaptive SMC (paper gains, sgn)",
+    "smc_boundary_layer": "SMC, boundary layer",
+    "asmc_boundary_layer": "Adaptive SMC, boundary layer",
+}
+
+FIGURES = (
+    ("fig4_depth", "Depth z_i", "depth [m]", lambda tr: tr.depth),
+    ("fig5_pitch", "Pitch theta_i", "pitch [deg]", lambda tr: np.degrees(tr.pitch)),
+    ("fig6_rudder", "Rudder delta_i", "rudder [deg]", lambda tr: np.degrees(tr.rudder)),
+    ("fig7_sliding_surface", "Sliding surface s_i, eq. (33)", "s [rad/s]", lambda tr: tr.surface),
+    ("fig8_depth_error", "Coordinated depth error, eq. (15)", "z_tilde [m]",
+     lambda tr: tr.depth_error),
+    ("fig9_pitch_error", "Coordinated pitch error, eq. (27)", "e [deg]",
+     lambda tr: np.degrees(tr.pitch_error)),
+)
+
+
+def plot_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
+    """Figures 4-9: SMC | adaptive SMC side by side; row 2 the boundary-layer variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    grid = [["smc", "asmc"], ["smc_boundary_layer", "asmc_boundary_layer"]]
+    grid = [[k for k in row if k in runs] for row in grid]
+    grid = [row for row in grid if row]
+    paths = []
+    for fname, title, ylabel, signal in FIGURES:
+        fig, axes = plt.subplots(
+            len(grid), 2, figsize=(11, 3.4 * len(grid)), sharex=True, sharey="row", squeeze=False
+        )
+        for r, row in enumerate(grid):
+            for c, key in enumerate(row):
+                ax, tr = axes[r][c], runs[key]
+                y = signal(tr)
+                for i in range(y.shape[1]):
+                    ax.plot(tr.t, y[:, i], lw=0.9, label=f"AUV {i + 1}")
+                if fname == "fig4_depth":
+                    ax.plot(tr.t, tr.desired_depth, "k--", lw=0.8, label="desired z_d")
+                    if c == 0:  # shared y axis: invert once per row (depth points down)
+                        ax.invert_yaxis()
+                ax.set_title(LABELS.get(key, key), fontsize=10)
+                ax.set_ylabel(ylabel)
+                ax.grid(alpha=0.3)
+                if r == len(grid) - 1:
+                    ax.set_xlabel("time [s]")
+            axes[r][0].legend(fontsize=8, loc="best")
+        fig.suptitle(f"{title} (Wang & Zhang 2018, Fig. {fname[3]})")
+        fig.tight_layout()
+        path = out / f"{fname}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def format_table(results: dict[str, dict]) -> str:
+    """A short fixed-width table of the main metrics."""
+    cols = [
+        ("final_depth_error_m", "final|dz| m", "{:.3f}"),
+        ("depth_settling_time_s", "settle s", "{:.1f}"),
+        ("surface_convergence_time_s", "s-conv s", "{:.1f}"),
+        ("final_pitch_deg", "pitch deg", "{:.3f}"),
+        ("max_abs_rudder_deg", "max|d| deg", "{:.2f}"),
+        ("rudder_sign_changes", "sign chg", "{:d}"),
+        ("depth_iae_m_s", "IAE m s", "{:.1f}"),
+    ]
+    head = f"{'controller':<22}" + "".join(f"{h:>13}" for _, h, _ in cols)
+    lines = [head, "-" * len(head)]
+    for name, m in results.items():
+        cells = [("-" if m[k] is None else f.format(m[k])) for k, _, f in cols]
+        lines.append(f"{name:<22}" + "".join(f"{c:>13}" for c in cells))
+    return "\n".join(lines)
+
+
+def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    limit = setup.plant.rudder_limit
+    results = {name: trajectory_metrics(tr, limit) for name, tr in runs.items()}
+    doc = {
+        "smc": results["smc"],
+        "asmc": results["asmc"],
+        "variants": {k: v for k, v in results.items() if k not in ("smc", "asmc")},
+        "setup": {
+            "graph": "figure1",
+            "initial_depths_m": list(setup.initial_depths),
+            "desired_depth_m": setup.desired_depth,
+            "duration_s": setup.duration,
+            "control_dt_s": setup.dt,
+            "substeps": setup.substeps,
+            "gains": {
+                "lambda_z": setup.depth.lambda_z, "phi_z": setup.depth.phi_z,
+                "omega_theta": setup.depth.omega_theta, "lambda": setup.smc.lam,
+                "k": setup.smc.k, "t": setup.smc.t, "N": setup.smc.n,
+                "boundary_layer_variant": setup.boundary_layer,
+                "adaptation": {
+                    "k1": list(setup.adaptation.k1), "k2": setup.adaptation.k2,
+                    "k3": setup.adaptation.k3, "signal": setup.adaptation.adaptation_signal,
+                },
+            },
+            "rudder_limit_deg": math.degrees(limit),
+            "model_uncertainty": {
+                "scale_factors": MODEL_UNCERTAINTY, "plant_x_g_m": TRIM_OFFSET_X_G,
+            },
+            "plant_pitch_model": setup.plant.pitch_model().__dict__,
+            "nominal_pitch_model": setup.nominal.pitch_model().__dict__,
+        },
+    }
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2))
+    plot_figures(runs, out)
+    return results
+
+
+def reproduce(
+    out: str | Path, *, duration: float = 300.0, dt: float = 0.05, quiet: bool = False
+) -> dict:
+    """Run Section 5 and write figures 4-9 and metrics.json into ``out``."""
+    setup = PaperSetup(duration=duration, dt=dt)
+    runs = run_paper(setup)
+    results = write_outputs(runs, setup, Path(out))
+    if not quiet:
+        print(format_table(results))
+        print(f"\nwrote {Path(out) / 'metrics.json'} and fig4..fig9 PNGs")
+    return results

@@ -1,0 +1,279 @@
+"""The paper's controllers: coordinated errors, control laws, adaptation, filter."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from auv_coord_env.comms import SlotTable
+from auv_coord_env.control import (
+    AdaptationGains,
+    AdaptiveSlidingModeController,
+    DepthLoopGains,
+    OwnMeasurements,
+    SlidingModeController,
+    SMCGains,
+    encode_message,
+)
+from auv_coord_env.control.smc import _critically_damped_step
+from auv_coord_env.dynamics import PAPER_AUV
+from auv_coord_env.graph import chain, figure1, random_spanning_tree, star
+
+MODEL = PAPER_AUV.pitch_model()
+U0 = PAPER_AUV.cruise_speed
+
+
+def _inbox(graph, z, zdot, theta, q, theta_d, theta_d_rate, zd=20.0, zd_rate=0.0):
+    """Ideal delivery for one world; per-vehicle arrays of shape (N,)."""
+    slots = SlotTable.from_graph(graph)
+    msg = encode_message(np.asarray(theta_d)[None], np.asarray(theta_d_rate)[None])
+    return slots.deliver(
+        np.asarray(z, float)[None], np.asarray(zdot, float)[None],
+        np.asarray(theta, float)[None], np.asarray(q, float)[None], msg, zd, zd_rate,
+    )
+
+
+def _own(u, w, q, z, theta):
+    return OwnMeasurements(*(np.asarray(v, float)[None] for v in (u, w, q, z, theta)))
+
+
+def _controller_with_reference(cls, n, theta_d, theta_d_rate, **kw):
+    c = cls(MODEL, **kw)
+    c.reset((1, n))
+    c.state.theta_d[:] = theta_d
+    c.state.theta_d_rate[:] = theta_d_rate
+    return c
+
+
+def test_figure1_pitch_errors_match_eq29_when_references_are_zero():
+    # With theta_d = 0 everywhere, eq. (29): e1 = th1 - th_d0 (= th1), e2 = th2 - th1,
+    # e3 = th3 - th2/2 - th1/2.
+    g = figure1()
+    th = np.array([0.1, -0.2, 0.05])
+    inbox = _inbox(g, [10, 12, 8], [0, 0, 0], th, [0, 0, 0], [0, 0, 0], [0, 0, 0])
+    c = _controller_with_reference(SlidingModeController, 3, 0.0, 0.0)
+    e = c._terms(_own([U0] * 3, [0] * 3, [0] * 3, [10, 12, 8], th), inbox)["e"][0]
+    np.testing.assert_allclose(e, [0.1, -0.2 - 0.1, 0.05 + 0.1 - 0.05], atol=1e-15)
+
+
+def test_figure1_depth_errors_match_eq15():
+    g = figure1()
+    z = np.array([10.0, 12.0, 8.0])
+    inbox = _inbox(g, z, [0, 0, 0], [0] * 3, [0] * 3, [0] * 3, [0] * 3, zd=20.0)
+    c = _controller_with_reference(SlidingModeController, 3, 0.0, 0.0)
+    zt = c._terms(_own([U0] * 3, [0] * 3, [0] * 3, z, [0] * 3), inbox)["z_tilde"][0]
+    # z1 - z_d, z2 - z1, z3 - (z1 + z2)/2
+    np.testing.assert_allclose(zt, [-10.0, 2.0, -3.0], atol=1e-15)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 9), seed=st.integers(0, 2**31 - 1), extra=st.integers(0, 4))
+def test_pitch_error_is_L_times_tracking_error_and_L_inv_S_is_xi(n, seed, extra):
+    # e = L (theta - theta_d) (our reading of (27)-(31)) and, eqs. (48)-(54),
+    # L^{-1} S = xi with xi_i = eps_dot_i + lambda eps_i: the paper's centralised
+    # adaptation signal equals a quantity each vehicle computes locally.
+    rng = np.random.default_rng(seed)
+    max_extra = n * (n - 1) - (n - 1)
+    g = random_spanning_tree(n, rng, extra_edges=min(extra, max(max_extra, 0)))
+    th, q = rng.normal(0, 0.1, n), rng.normal(0, 0.05, n)
+    thd, thd_rate = rng.normal(0, 0.1, n), rng.normal(0, 0.05, n)
+    z = rng.uniform(5, 30, n)
+    inbox = _inbox(g, z, np.zeros(n), th, q, thd, thd_rate)
+    c = _controller_with_reference(SlidingModeController, n, thd, thd_rate)
+    tr = c._terms(_own(np.full(n, U0), np.zeros(n), q, z, th), inbox)
+    lf = g.normalized_laplacian[1:, 1:]
+    np.testing.assert_allclose(tr["e"][0], lf @ (th - thd), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.solve(lf, tr["s"][0]), tr["xi"][0], atol=1e-10)
+
+
+def test_pitch_command_for_a_10m_error_is_the_0p5_m_per_s_descent_pitch():
+    # lambda_z * 10 m = 0.5 m/s; level flight alpha = 0: theta_f = -asin(0.5/U0) = -4.17 deg.
+    g = star(1)
+    inbox = _inbox(g, [10.0], [0.0], [0.0], [0.0], [0.0], [0.0], zd=20.0)
+    c = _controller_with_reference(SlidingModeController, 1, 0.0, 0.0)
+    tf = c._terms(_own([U0], [0.0], [0.0], [10.0], [0.0]), inbox)["theta_f"][0, 0]
+    assert math.degrees(tf) == pytest.approx(-math.degrees(math.asin(0.5 / U0)), abs=1e-12)
+    assert math.degrees(tf) == pytest.approx(-4.17, abs=0.01)
+
+
+def test_pitch_command_saturates_and_guards_arcsin():
+    g = star(1)
+    gains = DepthLoopGains(lambda_z=0.05, phi_z=10.0)
+    c = SlidingModeController(MODEL, depth=gains)
+    c.reset((1, 1))
+    own = _own([U0], [0.0], [0.0], [0.0], [0.0])
+    # 100 m error: Phi_z caps the commanded rate at lambda_z * Phi_z = 0.5 m/s.
+    tf = c._terms(own, _inbox(g, [0.0], [0], [0], [0], [0], [0], zd=100.0))["theta_f"][0, 0]
+    assert tf == pytest.approx(-math.asin(0.5 / U0), abs=1e-12)
+    # A desired-depth rate of 50 m/s (|mu| > 1): guarded at the max path angle.
+    tf = c._terms(own, _inbox(g, [0.0], [0], [0], [0], [0], [0], zd=0.0, zd_rate=50.0))
+    assert tf["theta_f"][0, 0] == pytest.approx(-gains.max_path_angle, abs=1e-12)
+
+
+def test_angle_of_attack_enters_with_the_ned_sign():
+    # Flying level with w > 0 (sinking through the water), holding depth needs the nose
+    # up by alpha = atan2(w, u): then z_dot = -u sin(theta) + w cos(theta) = 0.
+    g = star(1)
+    c = _controller_with_reference(SlidingModeController, 1, 0.0, 0.0)
+    w = 0.3
+    tf = c._terms(_own([U0], [w], [0], [20.0], [0]), _inbox(g, [20.0], [0], [0], [0], [0], [0]))
+    theta_f = tf["theta_f"][0, 0]
+    assert theta_f == pytest.approx(math.atan2(w, U0), abs=1e-12)
+    assert -U0 * math.sin(theta_f) + w * math.cos(theta_f) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_smc_law_realises_the_reaching_law_on_the_nominal_model():
+    # Eq. (37) into (35): with the controller's own model and no neighbour
+    # accelerations, s_dot = -t s - k sgn(s) exactly.
+    g = star(1)
+    gains = SMCGains(lam=1.0, t=0.05, k=10.0)
+    thd, thd_rate = 0.03, -0.01
+    c = _controller_with_reference(SlidingModeController, 1, thd, thd_rate, smc=gains)
+    own = _own([U0], [0.1], [0.02], [15.0], [-0.05])
+    inbox = _inbox(g, [15.0], [0.0], [-0.05], [0.02], [thd], [thd_rate])
+    tr = c._terms(own, inbox)
+    delta = c.compute(own, inbox, 0.05).rudder[0, 0]
+    y = np.array([U0 * 0.1, 0.02, 0.02 * 0.02, math.sin(-0.05), math.cos(-0.05)])
+    q_dot = y @ MODEL.a + MODEL.b * delta  # eq. (32) with n = 0
+    s = tr["s"][0, 0]
+    s_dot = q_dot - tr["theta_d_acc"][0, 0] + gains.lam * tr["e_rate"][0, 0]  # eq. (34)
+    assert s_dot == pytest.approx(-gains.t * s - gains.k * np.sign(s), rel=1e-12)
+
+
+def test_rudder_sign_raises_a_nose_that_is_too_low():
+    # theta below its reference: the controller must ask for a nose-up moment, i.e.
+    # delta < 0 (trailing edge up), because M_delta < 0.
+    g = star(1)
+    c = _controller_with_reference(SlidingModeController, 1, 0.0, 0.0)
+    own = _own([U0], [0.0], [0.0], [20.0], [-0.05])
+    out = c.compute(own, _inbox(g, [20.0], [0], [-0.05], [0], [0], [0]), 0.05)
+    assert out.surface[0, 0] < 0
+    assert out.rudder[0, 0] < 0
+    assert MODEL.b < 0
+
+
+def test_boundary_layer_replaces_sgn_by_saturation():
+    c = SlidingModeController(MODEL, smc=SMCGains(boundary_layer=0.5))
+    np.testing.assert_allclose(c._switch(np.array([-1.0, -0.25, 0.0, 0.1, 2.0])),
+                               [-1.0, -0.5, 0.0, 0.2, 1.0])
+    c0 = SlidingModeController(MODEL)
+    np.testing.assert_array_equal(c0._switch(np.array([-0.001, 0.0, 3.0])), [-1.0, 0.0, 1.0])
+
+
+def test_reference_filter_step_is_exact():
+    # Closed form of (26) against a fine RK4 integration of the same ODE.
+    om, dt, target = 0.5, 0.7, 0.2
+    x, v = -0.1, 0.05
+    xe, ve = _critically_damped_step(np.array(x), np.array(v), target, om, dt)
+    n = 20000
+    h = dt / n
+
+    def f(s):
+        return np.array([s[1], om * om * (target - s[0]) - 2 * om * s[1]])
+
+    s = np.array([x, v])
+    for _ in range(n):
+        k1 = f(s)
+        k2 = f(s + h / 2 * k1)
+        k3 = f(s + h / 2 * k2)
+        k4 = f(s + h * k3)
+        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    assert float(xe) == pytest.approx(s[0], abs=1e-13)
+    assert float(ve) == pytest.approx(s[1], abs=1e-13)
+
+
+def test_message_carries_the_advanced_reference():
+    g = star(1)
+    c = _controller_with_reference(SlidingModeController, 1, 0.0, 0.0)
+    own = _own([U0], [0.0], [0.0], [10.0], [0.0])
+    c.compute(own, _inbox(g, [10.0], [0], [0], [0], [0], [0]), 0.05)
+    msg = c.message()
+    assert msg.shape == (1, 1, 2)
+    # the filter moved towards theta_f < 0 (descend): theta_d_rate < 0 after one step
+    assert msg[0, 0, 1] < 0
+    assert np.all(np.abs(msg) <= 1)
+
+
+def test_adaptive_estimates_respect_projection():
+    ad = AdaptationGains(k2=50.0, k3=100.0, c_bounds=(0.5, 2.0), n_max=3.0)
+    c = AdaptiveSlidingModeController(MODEL, adaptation=ad)
+    c.reset((1, 2))
+    g = chain(2)
+    c_nom = 1.0 / MODEL.b
+    for k in range(200):
+        th = 0.2 * math.sin(0.3 * k)
+        own = _own([U0, U0], [0.2, -0.2], [0.05, -0.05], [10.0, 12.0], [th, -th])
+        inbox = _inbox(g, [10.0, 12.0], [0, 0], [th, -th], [0.05, -0.05],
+                       [0.0, 0.0], [0.0, 0.0])
+        c.compute(own, inbox, 0.05)
+        est = c.estimates
+        assert np.all(est["c_hat"] <= 0.5 * c_nom + 1e-15)  # c < 0: |c_hat| >= 0.5 |c|
+        assert np.all(est["c_hat"] >= 2.0 * c_nom - 1e-15)
+        assert np.all((est["n_hat"] >= 0) & (est["n_hat"] <= 3.0))
+    assert np.any(est["n_hat"] > 0)  # it did adapt
+
+
+def test_adaptive_c_hat_moves_the_right_way_for_a_weak_rudder():
+    # If the rudder is weaker than modelled, |c| should grow.  Closed loop on the
+    # paper model q_dot = a Y + b_true delta with b_true = 0.5 b, single vehicle.
+    ad = AdaptationGains(k1=(0, 0, 0, 0, 0), k2=0.05, k3=0.0)
+    gains = SMCGains(boundary_layer=0.5)
+    c = AdaptiveSlidingModeController(MODEL, smc=gains, adaptation=ad)
+    c.reset((1, 1))
+    g = star(1)
+    th, q, dt = 0.0, 0.0, 0.01
+    for k in range(3000):
+        own = _own([U0], [0.0], [q], [20.0], [th])
+        ref = 0.05 * math.sin(0.5 * k * dt)  # a moving reference keeps s busy
+        c.state.theta_d[:] = ref
+        c.state.theta_d_rate[:] = 0.025 * math.cos(0.5 * k * dt)
+        out = c.compute(own, _inbox(g, [20.0], [0], [th], [q], [ref], [0]), dt)
+        delta = float(np.clip(out.rudder[0, 0], -0.26, 0.26))
+        y = np.array([0.0, q, q * abs(q), math.sin(th), math.cos(th)])
+        q += dt * (y @ MODEL.a + 0.5 * MODEL.b * delta)
+        th += dt * q
+    assert abs(c.estimates["c_hat"][0, 0]) > abs(1.0 / MODEL.b)
+
+
+@pytest.mark.parametrize(
+    "factory, match",
+    [
+        (lambda: DepthLoopGains(lambda_z=-1.0), "lambda_z"),
+        (lambda: DepthLoopGains(phi_z=0.0), "phi_z"),
+        (lambda: DepthLoopGains(max_path_angle=2.0), "max_path_angle"),
+        (lambda: SMCGains(k=-1.0), "k"),
+        (lambda: SMCGains(lam=0.0), "lam"),
+        (lambda: SMCGains(boundary_layer=float("nan")), "boundary_layer"),
+        (lambda: AdaptationGains(k1=(1.0, 2.0)), "k1"),
+        (lambda: AdaptationGains(k2=-1.0), "k2"),
+        (lambda: AdaptationGains(c_bounds=(2.0, 3.0)), "c_bounds"),
+        (lambda: AdaptationGains(adaptation_signal="global"), "adaptation_signal"),
+    ],
+)
+def test_bad_gains_name_the_parameter(factory, match):
+    with pytest.raises(ValueError, match=match):
+        factory()
+
+
+def test_unknown_gain_keyword_is_an_error():
+    with pytest.raises(TypeError, match="lamda"):
+        SMCGains(lamda=1.0)  # type: ignore[call-arg]
+
+
+def test_controller_misuse_errors():
+    with pytest.raises(TypeError, match="model"):
+        SlidingModeController("paper")  # type: ignore[arg-type]
+    c = SlidingModeController(MODEL)
+    with pytest.raises(RuntimeError, match="reset"):
+        c.message()
+    ac = AdaptiveSlidingModeController(
+        MODEL, adaptation=AdaptationGains(adaptation_signal="centralised")
+    )
+    ac.reset((1, 1))
+    g = star(1)
+    with pytest.raises(ValueError, match="sigma"):
+        ac.compute(_own([U0], [0], [0], [10], [0]), _inbox(g, [10], [0], [0], [0], [0], [0]), 0.05)

@@ -1,0 +1,83 @@
+"""Section 5 reproduction: physical facts, not the paper's numbers."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from auv_coord_env.cli import main
+from auv_coord_env.control import AdaptationGains
+from auv_coord_env.experiments.reproduce import PaperSetup, run_paper, uncertain_plant
+from auv_coord_env.dynamics import PAPER_AUV
+
+METRIC_KEYS = {
+    "final_depth_error_m", "depth_settling_time_s", "surface_convergence_time_s",
+    "final_pitch_deg", "max_abs_rudder_deg", "rudder_sign_changes", "depth_iae_m_s",
+}
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduction")
+    assert main(["reproduce", "--out", str(out), "--quiet"]) == 0
+    return out, json.loads((out / "metrics.json").read_text())
+
+
+def test_outputs_are_written(reproduction):
+    out, doc = reproduction
+    for name in ("fig4_depth", "fig5_pitch", "fig6_rudder", "fig7_sliding_surface",
+                 "fig8_depth_error", "fig9_pitch_error"):
+        path = out / f"{name}.png"
+        assert path.exists() and path.stat().st_size > 10_000, name
+    assert {"smc", "asmc"} <= set(doc)
+    for key in ("smc", "asmc"):
+        assert METRIC_KEYS <= set(doc[key])
+    assert doc["setup"]["duration_s"] >= 200
+
+
+def test_no_nan_and_rudder_within_limit(reproduction):
+    _, doc = reproduction
+    runs = {"smc": doc["smc"], "asmc": doc["asmc"], **doc["variants"]}
+    for name, m in runs.items():
+        assert m["finite"], name
+        assert m["max_abs_rudder_deg"] <= 15.0 + 1e-9, name
+
+
+def test_adaptive_smc_with_boundary_layer_brings_every_vehicle_to_20m(reproduction):
+    # The physical claim of Sec. 5.  It holds for the adaptive SMC realised with a
+    # boundary layer; the literal sgn law at a 20 Hz control rate does not meet it
+    # (docs/reproduction.md gives the figures and the reason).
+    _, doc = reproduction
+    assert doc["variants"]["asmc_boundary_layer"]["final_depth_error_m"] < 0.1
+
+
+def test_pitches_tend_to_zero_at_the_common_depth(reproduction):
+    _, doc = reproduction
+    assert doc["variants"]["asmc_boundary_layer"]["final_pitch_deg"] < 0.5
+
+
+def test_paper_centralised_adaptation_equals_its_local_form():
+    # (65) with sigma = (L^-1 S)_i, solved over the fleet, and the same law computed
+    # locally as xi_i (eq. 54): identical trajectories.
+    setup = PaperSetup(duration=60.0)
+    bl = dataclasses.replace(setup.smc, boundary_layer=setup.boundary_layer)
+    results = {}
+    for signal in ("xi", "centralised"):
+        s = dataclasses.replace(
+            setup, smc=bl, adaptation=AdaptationGains(adaptation_signal=signal)
+        )
+        results[signal] = run_paper(s)["asmc"]
+    np.testing.assert_allclose(results["xi"].x, results["centralised"].x, atol=1e-9, rtol=0)
+
+
+def test_the_plant_is_not_the_controllers_model():
+    plant = uncertain_plant()
+    nominal, true = PAPER_AUV.pitch_model(), plant.pitch_model()
+    assert true.b == pytest.approx(0.8 * nominal.b)
+    assert true.a1 == pytest.approx(1.2 * nominal.a1)
+    assert true.a5 != 0.0 and nominal.a5 == 0.0
+    assert math.isclose(plant.x_g, 0.01)
