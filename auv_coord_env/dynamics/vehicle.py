@@ -153,6 +153,12 @@ class Vehicle:
             raise ValueError(
                 f"rudder_limit: must be in (0, pi/2] rad, got {self.rudder_limit!r}"
             )
+        if isinstance(self.rudder_rate_limit, bool) or not isinstance(
+            self.rudder_rate_limit, (int, float)
+        ):
+            raise TypeError(
+                f"rudder_rate_limit: expected a real number in rad/s, got {self.rudder_rate_limit!r}"
+            )
         if not (self.rudder_rate_limit > 0):  # also rejects NaN
             raise ValueError(
                 f"rudder_rate_limit: must be > 0 rad/s (inf for none), got {self.rudder_rate_limit!r}"
@@ -244,12 +250,19 @@ class Vehicle:
 
         Example: ``PAPER_AUV.scaled(M_uw=1.2, M_uud=0.8)``.  Used for model mismatch.
         """
-        fields = {f.name for f in dataclasses.fields(self)}
-        unknown = set(factors) - fields
+        numeric = set(self._REALS) | {"rudder_rate_limit"}
+        unknown = set(factors) - numeric
         if unknown:
-            raise TypeError(f"Vehicle.scaled: unknown field(s) {sorted(unknown)}")
+            raise TypeError(
+                f"Vehicle.scaled: unknown or non-numeric field(s) {sorted(unknown)}; "
+                f"allowed: {sorted(numeric)}"
+            )
         for key, factor in factors.items():
-            if not (isinstance(factor, (int, float)) and math.isfinite(factor)):
+            if (
+                isinstance(factor, bool)
+                or not isinstance(factor, (int, float))
+                or not math.isfinite(factor)
+            ):
                 raise ValueError(f"{key}: scale factor must be a finite number, got {factor!r}")
         return dataclasses.replace(
             self, **{k: getattr(self, k) * float(v) for k, v in factors.items()}
