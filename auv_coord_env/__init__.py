@@ -1,1 +1,31 @@
-"""auv-coord-env."""
+"""auv-coord-env: coordinated depth control of AUV fleets (Wang & Zhang 2018).
+
+The core (``dynamics``, ``graph``, ``comms``, ``control``, ``sim``, ``metrics``) is plain
+numpy.  ``parallel_env`` / ``env`` build the PettingZoo environments, and importing this
+package registers the Gymnasium ids ``auv_coord_env/DepthControl-v0`` and
+``auv_coord_env/FleetDepthControl-v0`` when gymnasium is installed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .registration import register_envs as _register_envs
+
+__version__ = "0.1.0"
+
+_register_envs()  # no-op when gymnasium is not installed
+
+
+def parallel_env(**config: Any):
+    """The PettingZoo ParallelEnv; keys as in ``docs/environments.md``."""
+    from .envs.pettingzoo_env import parallel_env as _parallel_env
+
+    return _parallel_env(**config)
+
+
+def env(**config: Any):
+    """The PettingZoo AEC env (``parallel_to_aec`` of :func:`parallel_env`)."""
+    from .envs.pettingzoo_env import env as _env
+
+    return _env(**config)

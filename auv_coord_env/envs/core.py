@@ -1,0 +1,561 @@
+"""The batched world shared by every environment shell (pure numpy).
+
+:class:`FleetCore` holds B independent worlds of N vehicles each and advances
+them all at once: no Python loop over worlds or vehicles in :meth:`FleetCore.step`.
+The PettingZoo and Gymnasium envs are B = 1; :class:`~.vector_env.FleetVectorEnv`
+is B > 1.  Nothing here imports gymnasium or pettingzoo.
+
+Order of operations per step (the same as :func:`auv_coord_env.sim.closed_loop.simulate`):
+the observation at step k is built from the state x_k, the desired depth z_d(t_k) and the
+messages the vehicles sent with their previous actions; the action a_k gives the rudder
+command ``a_k[0] * rudder_limit`` (held over the step) and the message ``a_k[1:]``
+that the out-neighbours receive in observation k+1; the plant then advances by
+``control_dt`` with ``substeps`` RK4 steps (:func:`auv_coord_env.dynamics.integrate.step`).
+
+Observation layout: :class:`ObservationLayout` (the single definition; the
+baselines decode observations with it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..comms import Inbox, SlotTable
+from ..control.smc import OwnMeasurements
+from ..dynamics.integrate import step as plant_step
+from ..dynamics.plant import THETA, Q, U, W, X, Z, coefficients, level_flight_state
+from ..sim.closed_loop import depth_rate
+from .config import REWARD_TERMS, EnvConfig
+
+__all__ = [
+    "TERMINATION_REASONS",
+    "FleetCore",
+    "ObservationLayout",
+    "Snapshot",
+    "StepResult",
+    "agent_infos",
+]
+
+#: Index = reason code of :attr:`StepResult.reason`; 0 means "not terminated".
+#: Codes grow with priority: when several hold, the world reports the largest.
+TERMINATION_REASONS: tuple[str | None, ...] = (None, "max_pitch", "max_depth", "surface",
+                                                "non_finite")
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Layout of one agent's observation vector (float64), the only definition of it.
+
+    With ``K = n_slots`` neighbour slots (the graph's largest number of follower
+    in-neighbours, :attr:`auv_coord_env.comms.SlotTable.n_slots`) and
+    ``M = message_dim``:
+
+    ======================  ==========================================  =======  ==========
+    index                   quantity                                    unit     bounds
+    ======================  ==========================================  =======  ==========
+    0  ``DEPTH``            own depth z (positive down)                 m        (-inf, inf)
+    1  ``PITCH``            own pitch theta (nose up positive)          rad      (-inf, inf)
+    2  ``PITCH_RATE``       own pitch rate q                            rad/s    (-inf, inf)
+    3  ``HEAVE``            own heave velocity w (body, down)           m/s      (-inf, inf)
+    4  ``SURGE``            own surge velocity u (body, forward)        m/s      (-inf, inf)
+    5  ``LEADER_CONNECTED`` 1 if the vehicle hears v0 (a*_i0 > 0)       --       [0, 1]
+    6  ``LEADER_WEIGHT``    normalised weight a_i0                      --       [0, 1]
+    7  ``DESIRED_DEPTH``    z_d (0 if not connected)                    m        (-inf, inf)
+    8  ``DESIRED_DEPTH_RATE`` dz_d/dt (0 if not connected)              m/s      (-inf, inf)
+    9 + k*S + 0             slot k: valid flag                          --       [0, 1]
+    9 + k*S + 1             slot k: weight a_ij (0 if invalid)          --       [0, 1]
+    9 + k*S + 2             slot k: age of the data                     s        [0, inf)
+    9 + k*S + 3             slot k: neighbour depth z_j                 m        (-inf, inf)
+    9 + k*S + 4             slot k: neighbour depth rate dz_j/dt        m/s      (-inf, inf)
+    9 + k*S + 5             slot k: neighbour pitch theta_j             rad      (-inf, inf)
+    9 + k*S + 6             slot k: neighbour pitch rate q_j            rad/s    (-inf, inf)
+    9 + k*S + 7 + m         slot k: message float m of neighbour j      --       [-1, 1]
+    ======================  ==========================================  =======  ==========
+
+    ``S = 7 + M`` is :attr:`slot_dim`, ``obs_dim = 9 + K * S``.  Invalid
+    (padding) slots are all zero.  Slot k of vehicle i always holds the same
+    sender (its k-th follower in-neighbour in increasing index order).
+    """
+
+    n_slots: int  # K
+    message_dim: int  # M
+
+    # own sensors
+    DEPTH: ClassVar[int] = 0
+    PITCH: ClassVar[int] = 1
+    PITCH_RATE: ClassVar[int] = 2
+    HEAVE: ClassVar[int] = 3
+    SURGE: ClassVar[int] = 4
+    # leader block
+    LEADER_CONNECTED: ClassVar[int] = 5
+    LEADER_WEIGHT: ClassVar[int] = 6
+    DESIRED_DEPTH: ClassVar[int] = 7
+    DESIRED_DEPTH_RATE: ClassVar[int] = 8
+    OWN: ClassVar[slice] = slice(0, 5)
+    LEADER: ClassVar[slice] = slice(5, 9)
+    SLOTS_START: ClassVar[int] = 9
+    # offsets inside one slot
+    SLOT_VALID: ClassVar[int] = 0
+    SLOT_WEIGHT: ClassVar[int] = 1
+    SLOT_AGE: ClassVar[int] = 2
+    SLOT_DEPTH: ClassVar[int] = 3
+    SLOT_DEPTH_RATE: ClassVar[int] = 4
+    SLOT_PITCH: ClassVar[int] = 5
+    SLOT_PITCH_RATE: ClassVar[int] = 6
+    SLOT_MESSAGE: ClassVar[int] = 7  # first message float
+    SLOT_BASE_DIM: ClassVar[int] = 7
+
+    OWN_NAMES: ClassVar[tuple[str, ...]] = (
+        "depth", "pitch", "pitch_rate", "heave", "surge",
+        "leader_connected", "leader_weight", "desired_depth", "desired_depth_rate",
+    )
+    SLOT_NAMES: ClassVar[tuple[str, ...]] = (
+        "valid", "weight", "age", "depth", "depth_rate", "pitch", "pitch_rate",
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("n_slots", "message_dim"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ValueError(f"{name}: must be an integer >= 0, got {v!r}")
+
+    @property
+    def slot_dim(self) -> int:
+        """S = 7 + M floats per neighbour slot."""
+        return self.SLOT_BASE_DIM + self.message_dim
+
+    @property
+    def obs_dim(self) -> int:
+        """9 + K * S."""
+        return self.SLOTS_START + self.n_slots * self.slot_dim
+
+    @property
+    def slots(self) -> slice:
+        """All neighbour slots, ``obs[..., layout.slots]`` has K * S entries."""
+        return slice(self.SLOTS_START, self.obs_dim)
+
+    def slot(self, k: int) -> slice:
+        """Slot ``k`` (0-based): ``obs[..., layout.slot(k)]`` has S entries."""
+        if not 0 <= k < self.n_slots:
+            raise IndexError(f"slot: k must be in [0, {self.n_slots}), got {k}")
+        start = self.SLOTS_START + k * self.slot_dim
+        return slice(start, start + self.slot_dim)
+
+    def index(self, k: int, offset: int) -> int:
+        """Flat index of field ``offset`` (e.g. ``SLOT_PITCH``) in slot ``k``."""
+        if not 0 <= offset < self.slot_dim:
+            raise IndexError(f"offset: must be in [0, {self.slot_dim}), got {offset}")
+        return self.slot(k).start + offset
+
+    def slot_view(self, obs: np.ndarray) -> np.ndarray:
+        """``obs[..., slots]`` reshaped to ``(..., K, S)`` (a view for contiguous input)."""
+        obs = np.asarray(obs)
+        return obs[..., self.slots].reshape(obs.shape[:-1] + (self.n_slots, self.slot_dim))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Name of every index, e.g. ``"slot1.pitch"``, ``"slot0.message1"``."""
+        per_slot = self.SLOT_NAMES + tuple(f"message{m}" for m in range(self.message_dim))
+        return self.OWN_NAMES + tuple(
+            f"slot{k}.{n}" for k in range(self.n_slots) for n in per_slot
+        )
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high), each shape (obs_dim,), float64, as in the class table."""
+        both = np.stack([np.full(self.obs_dim, -np.inf), np.full(self.obs_dim, np.inf)])
+        for i in (self.LEADER_CONNECTED, self.LEADER_WEIGHT):
+            both[:, i] = (0.0, 1.0)
+        s = self.slot_view(both)  # a view into ``both``
+        s[0, :, self.SLOT_VALID] = s[0, :, self.SLOT_WEIGHT] = s[0, :, self.SLOT_AGE] = 0.0
+        s[1, :, self.SLOT_VALID] = s[1, :, self.SLOT_WEIGHT] = 1.0
+        s[0, :, self.SLOT_MESSAGE:] = -1.0
+        s[1, :, self.SLOT_MESSAGE:] = 1.0
+        return both[0].copy(), both[1].copy()
+
+    # ------------------------------------------------------------ decoding
+    def own_measurements(self, obs: np.ndarray) -> OwnMeasurements:
+        """The agent's own sensors, arrays of shape ``obs.shape[:-1]``."""
+        obs = np.asarray(obs, dtype=float)
+        return OwnMeasurements(
+            u=obs[..., self.SURGE], w=obs[..., self.HEAVE], q=obs[..., self.PITCH_RATE],
+            z=obs[..., self.DEPTH], theta=obs[..., self.PITCH],
+        )
+
+    def inbox(self, obs: np.ndarray) -> Inbox:
+        """What the agent received, as the controllers' :class:`~auv_coord_env.comms.Inbox`.
+
+        ``obs`` of shape (..., obs_dim), typically (B, N, obs_dim): the result
+        has the (B, N) / (B, N, K) / (B, N, K, M) shapes of ``SlotTable.deliver``.
+        """
+        obs = np.asarray(obs, dtype=float)
+        s = self.slot_view(obs)
+        return Inbox(
+            leader_weight=obs[..., self.LEADER_WEIGHT],
+            leader_depth=obs[..., self.DESIRED_DEPTH],
+            leader_depth_rate=obs[..., self.DESIRED_DEPTH_RATE],
+            weight=s[..., self.SLOT_WEIGHT],
+            valid=s[..., self.SLOT_VALID] > 0.5,
+            age=s[..., self.SLOT_AGE],
+            depth=s[..., self.SLOT_DEPTH],
+            depth_rate=s[..., self.SLOT_DEPTH_RATE],
+            pitch=s[..., self.SLOT_PITCH],
+            pitch_rate=s[..., self.SLOT_PITCH_RATE],
+            message=s[..., self.SLOT_MESSAGE:],
+        )
+
+
+@dataclass
+class Snapshot:
+    """Observation and diagnostics of the current state of all worlds.
+
+    ``obs`` (B, N, obs_dim); ``z_tilde`` and ``pitch_error`` (B, N) [m, rad], the
+    coordinated errors of the true states; ``t`` and ``desired_depth`` (B,) [s, m].
+    """
+
+    obs: np.ndarray
+    z_tilde: np.ndarray
+    pitch_error: np.ndarray
+    t: np.ndarray
+    desired_depth: np.ndarray
+
+
+@dataclass
+class StepResult(Snapshot):
+    """A :class:`Snapshot` after a step plus its outcome.
+
+    ``reward`` (B, N), after team mixing; ``individual`` (B, N), before it;
+    ``terms`` maps each name of :data:`~.config.REWARD_TERMS` to its signed,
+    weighted value (B, N) (they sum to ``individual``); ``terminated`` and
+    ``truncated`` (B,) bool; ``reason`` (B,) int8 code into
+    :data:`TERMINATION_REASONS`.
+    """
+
+    reward: np.ndarray
+    individual: np.ndarray
+    terms: dict[str, np.ndarray]
+    terminated: np.ndarray
+    truncated: np.ndarray
+    reason: np.ndarray
+
+    def replace_worlds(self, mask: np.ndarray, snap: Snapshot) -> None:
+        """In place: worlds in ``mask`` take ``snap``'s values and a neutral outcome
+        (reward 0, not done), as after an autoreset."""
+        for name in ("obs", "z_tilde", "pitch_error", "t", "desired_depth"):
+            getattr(self, name)[mask] = getattr(snap, name)[mask]
+        for arr in (self.reward, self.individual, *self.terms.values()):
+            arr[mask] = 0.0
+        self.terminated[mask] = False
+        self.truncated[mask] = False
+        self.reason[mask] = 0
+
+
+class FleetCore:
+    """B worlds of N vehicles: plant state, actuators, messages, clocks.
+
+    Parameters
+    ----------
+    config
+        The validated :class:`~.config.EnvConfig`.
+    n_worlds
+        B >= 1.
+
+    Attributes
+    ----------
+    x : ndarray, shape (B, N, 6)
+        Plant states (layout :data:`auv_coord_env.dynamics.plant.STATE_NAMES`).
+    rudder : ndarray, shape (B, N)
+        Actual rudder angle [rad] (after the actuator).
+    message : ndarray, shape (B, N, M)
+        The message part of each vehicle's last action (zeros after reset).
+    steps : ndarray, shape (B,), int64
+        Control steps since each world's reset; time is ``steps * control_dt``.
+    """
+
+    def __init__(self, config: EnvConfig, n_worlds: int = 1) -> None:
+        if not isinstance(config, EnvConfig):
+            raise TypeError(f"config: expected an EnvConfig, got {type(config).__name__}")
+        if isinstance(n_worlds, bool) or not isinstance(n_worlds, (int, np.integer)) \
+                or n_worlds < 1:
+            raise ValueError(f"n_worlds: must be an integer >= 1, got {n_worlds!r}")
+        self.config = config
+        self.n_worlds = B = int(n_worlds)
+        self.graph = config.comm_graph
+        self.n_vehicles = N = self.graph.n_vehicles
+        self.slots = SlotTable.from_graph(self.graph)
+        self.layout = ObservationLayout(self.slots.n_slots, config.message_dim)
+        self.message_dim = M = config.message_dim
+        self.action_dim = 1 + M
+        self.dt = config.control_dt
+        self.substeps = config.substeps
+        self.episode_steps = config.n_steps
+
+        vehicles = config.vehicles
+        self.vehicles = vehicles
+        # one model for all (scalar arrays, as the core simulator) or one per vehicle (N,)
+        self.plant = coefficients(vehicles[0] if len(set(vehicles)) == 1 else list(vehicles))
+        self.rudder_limit = np.broadcast_to(self.plant.rudder_limit, (N,)).astype(float)
+        self._speed0 = (np.array([v.cruise_speed for v in vehicles]) if config.initial_speed
+                        is None else np.full(N, config.initial_speed))
+        self._x0_along = -np.arange(N) * config.along_track_spacing
+
+        # z_d(t_k) and its rate for every step index k = 0..episode_steps, from the
+        # schedule itself (exactly what the core simulator evaluates at t = k dt)
+        E = self.episode_steps
+        sched = config.desired_depth
+        if len(sched.times) == 1:
+            self._zd = np.full(E + 1, sched.depths[0])
+            self._zd_rate = np.zeros(E + 1)
+        else:
+            table = np.array([sched(t) for t in np.arange(E + 1) * self.dt])
+            self._zd, self._zd_rate = table[:, 0].copy(), table[:, 1].copy()
+
+        # graph constants used by the reward (the true states, not the inbox)
+        self.leader_connected = self.graph.leader_connected.astype(float)  # (N,)
+
+        w = config.reward_weights
+        self._w = {name: getattr(w, name) for name in REWARD_TERMS}
+        self._team = config.team_reward
+
+        self.x = np.zeros((B, N, 6))
+        self.rudder = np.zeros((B, N))
+        self.message = np.zeros((B, N, M))
+        self.steps = np.zeros(B, dtype=np.int64)
+        self._initialised = False
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def obs_dim(self) -> int:
+        return self.layout.obs_dim
+
+    @property
+    def state_dim(self) -> int:
+        """Length of one world's :meth:`global_state`: N (6 + 1 + M) + 3."""
+        return self.n_vehicles * (6 + 1 + self.message_dim) + 3
+
+    @property
+    def t(self) -> np.ndarray:
+        """Time of each world [s], shape (B,)."""
+        return self.steps * self.dt
+
+    # ------------------------------------------------------------------ reset
+    def initial_depths(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Initial depths for ``n`` worlds, shape (n, N) [m]; draws from ``rng`` only."""
+        cfg = self.config
+        if cfg.initial_depths is not None:
+            return np.broadcast_to(np.asarray(cfg.initial_depths), (n, self.n_vehicles))
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
+        lo, hi = cfg.initial_depth_range
+        return rng.uniform(lo, hi, size=(n, self.n_vehicles))
+
+    def reset(self, rng: np.random.Generator | None, mask: np.ndarray | None = None,
+              depths: np.ndarray | None = None) -> Snapshot:
+        """Reset the worlds in ``mask`` (all when None) and return the snapshot of all worlds.
+
+        Parameters
+        ----------
+        rng
+            The env's generator; every random draw comes from it (may be None
+            only when the initial depths are fixed or given).
+        mask
+            Bool array (B,): the worlds to reset (for autoreset).
+        depths
+            Optional initial depths (n_reset, N) [m] overriding the config.
+        """
+        m = np.ones(self.n_worlds, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if m.shape != (self.n_worlds,):
+            raise ValueError(f"mask: expected shape ({self.n_worlds},), got {m.shape}")
+        n = int(m.sum())
+        if n:
+            if depths is None:
+                z0 = self.initial_depths(rng, n)
+            else:
+                z0 = np.asarray(depths, dtype=float)
+                if z0.shape not in ((self.n_vehicles,), (n, self.n_vehicles)) \
+                        or not np.isfinite(z0).all():
+                    raise ValueError(
+                        f"depths: expected finite initial depths of shape ({self.n_vehicles},) "
+                        f"or ({n}, {self.n_vehicles}), got {z0.shape}"
+                    )
+            x0 = level_flight_state((n, self.n_vehicles), self._speed0, z0)
+            x0[..., X] = self._x0_along
+            self.x[m] = x0
+            self.rudder[m] = 0.0
+            self.message[m] = 0.0
+            self.steps[m] = 0
+        self._initialised = True
+        return self.snapshot()
+
+    # ------------------------------------------------------------------- step
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance every world by one control step.
+
+        Parameters
+        ----------
+        actions : ndarray, shape (B, N, 1 + M)
+            Normalised actions, clipped here to [-1, 1]: ``a[..., 0] * rudder_limit``
+            is the rudder command [rad], ``a[..., 1:]`` the message.  The shells
+            check finiteness (to name the agent); a NaN that reaches the core
+            makes the state non-finite and terminates the world.
+        """
+        if not self._initialised:
+            raise RuntimeError("FleetCore.step: call reset() first")
+        a = np.asarray(actions, dtype=float)
+        if a.shape != (self.n_worlds, self.n_vehicles, self.action_dim):
+            raise ValueError(
+                f"actions: expected shape (B, N, 1+M) = "
+                f"({self.n_worlds}, {self.n_vehicles}, {self.action_dim}), got {a.shape}"
+            )
+        a = np.clip(a, -1.0, 1.0)
+        command = a[..., 0] * self.rudder_limit
+        self.message = a[..., 1:]
+        # The plant is time invariant (t is only part of the common signature), so
+        # one t serves worlds whose clocks differ.  A world that diverged is
+        # terminated below; its overflow warnings are not news.
+        with np.errstate(over="ignore", invalid="ignore"):
+            self.x, self.rudder = plant_step(
+                self.x, self.rudder, command, self.plant, self.dt, self.substeps
+            )
+            self.steps += 1
+            snap = self._snapshot()
+            reason = self._termination_reason()
+            terminated = reason != 0
+            truncated = (self.steps >= self.episode_steps) & ~terminated
+            reward, individual, terms = self._reward(snap, terminated)
+        return StepResult(
+            obs=snap.obs, z_tilde=snap.z_tilde, pitch_error=snap.pitch_error, t=snap.t,
+            desired_depth=snap.desired_depth, reward=reward, individual=individual, terms=terms,
+            terminated=terminated, truncated=truncated, reason=reason,
+        )
+
+    # ------------------------------------------------------------- internals
+    def desired(self) -> tuple[np.ndarray, np.ndarray]:
+        """(z_d, dz_d/dt) of each world now, shape (B,) each [m, m/s]."""
+        k = np.minimum(self.steps, self.episode_steps)  # a finished world may be stepped once
+        return self._zd[k], self._zd_rate[k]
+
+    def snapshot(self) -> Snapshot:
+        """Observations and coordinated errors of the current state (no side effects)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._snapshot()
+
+    def _snapshot(self) -> Snapshot:
+        x = self.x
+        zd, zd_rate = self.desired()
+        z, th, q = x[..., Z], x[..., THETA], x[..., Q]
+        inbox = self.slots.deliver(z, depth_rate(x), th, q, self.message, zd, zd_rate)
+        L = self.layout
+        obs = np.empty((self.n_worlds, self.n_vehicles, L.obs_dim))
+        obs[..., L.DEPTH] = z
+        obs[..., L.PITCH] = th
+        obs[..., L.PITCH_RATE] = q
+        obs[..., L.HEAVE] = x[..., W]
+        obs[..., L.SURGE] = x[..., U]
+        obs[..., L.LEADER_CONNECTED] = self.leader_connected
+        obs[..., L.LEADER_WEIGHT] = inbox.leader_weight
+        obs[..., L.DESIRED_DEPTH] = inbox.leader_depth
+        obs[..., L.DESIRED_DEPTH_RATE] = inbox.leader_depth_rate
+        if L.n_slots:
+            s = L.slot_view(obs)
+            s[..., L.SLOT_VALID] = inbox.valid
+            s[..., L.SLOT_WEIGHT] = inbox.weight
+            s[..., L.SLOT_AGE] = inbox.age
+            s[..., L.SLOT_DEPTH] = inbox.depth
+            s[..., L.SLOT_DEPTH_RATE] = inbox.depth_rate
+            s[..., L.SLOT_PITCH] = inbox.pitch
+            s[..., L.SLOT_PITCH_RATE] = inbox.pitch_rate
+            s[..., L.SLOT_MESSAGE:] = inbox.message
+        if not np.isfinite(obs).all():
+            # only in a world that diverged (it terminates): keep obs in the space
+            np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+        # Coordinated errors of the true states, eq. (15) and e = L theta (leader
+        # depth z_d, leader pitch 0), through the graph's own neighbour average.
+        zero = np.zeros((self.n_worlds, 1))
+        z_ref = self.graph.neighbour_average(np.concatenate([zd[:, None], z], axis=-1))
+        th_ref = self.graph.neighbour_average(np.concatenate([zero, th], axis=-1))
+        z_tilde, e = z - z_ref, th - th_ref
+        return Snapshot(obs=obs, z_tilde=z_tilde, pitch_error=e, t=self.t, desired_depth=zd)
+
+    def _termination_reason(self) -> np.ndarray:
+        x = self.x
+        z, th = x[..., Z], x[..., THETA]
+        cfg = self.config
+        reason = (np.abs(th) > cfg.max_pitch).any(axis=-1).astype(np.int8)  # 1
+        np.maximum(reason, 2 * (z > cfg.max_depth).any(axis=-1), out=reason, casting="unsafe")
+        np.maximum(reason, 3 * (z < 0.0).any(axis=-1), out=reason, casting="unsafe")
+        np.maximum(reason, 4 * ~np.isfinite(x).all(axis=(-1, -2)), out=reason, casting="unsafe")
+        return reason
+
+    def _reward(self, snap: Snapshot, terminated: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        cfg, w = self.config, self._w
+        yz = np.square(snap.z_tilde / cfg.depth_error_scale)
+        yp = np.square(snap.pitch_error / cfg.pitch_error_scale)
+        # y / (1 + y): quadratic near 0, saturating at 1 far away (bounded step cost);
+        # fmin maps the NaN of a diverged world to the saturated cost 1
+        cost_z = np.fmin(1.0 - 1.0 / (1.0 + yz), 1.0)
+        cost_p = np.fmin(1.0 - 1.0 / (1.0 + yp), 1.0)
+        cost_u = np.square(self.rudder / self.rudder_limit)
+        terms = {
+            "depth": -w["depth"] * cost_z + 0.0,  # + 0.0: no -0.0
+            "pitch": -w["pitch"] * cost_p + 0.0,
+            "effort": -w["effort"] * cost_u + 0.0,
+            "termination": np.broadcast_to(
+                -w["termination"] * terminated[:, None] + 0.0, cost_u.shape
+            ).astype(float),
+        }
+        individual = terms["depth"] + terms["pitch"] + terms["effort"] + terms["termination"]
+        if self._team == 0.0:
+            return individual, individual, terms
+        team = individual.mean(axis=-1, keepdims=True)
+        return (1.0 - self._team) * individual + self._team * team, individual, terms
+
+    # ------------------------------------------------------------ global state
+    def global_state(self) -> np.ndarray:
+        """Per world: x (N*6), rudder (N), message (N*M), z_d, dz_d/dt, t; shape (B, state_dim)."""
+        zd, zd_rate = self.desired()
+        B = self.n_worlds
+        out = np.concatenate(
+            [self.x.reshape(B, -1), self.rudder, self.message.reshape(B, -1),
+             zd[:, None], zd_rate[:, None], self.t[:, None]], axis=-1,
+        )
+        if not np.isfinite(out).all():
+            np.nan_to_num(out, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+        return out
+
+    @staticmethod
+    def reason_name(code: int) -> str | None:
+        return TERMINATION_REASONS[int(code)]
+
+
+def agent_infos(snap: Snapshot, world: int = 0) -> list[dict]:
+    """Per-agent info dicts of world ``world`` (what the single-world shells return).
+
+    Keys: ``t`` [s], ``z_tilde`` [m], ``pitch_error`` [rad], ``reward_terms``
+    (signed weighted terms, see :data:`~.config.REWARD_TERMS`; zeros after a
+    reset) and ``termination_reason`` (None or a name of
+    :data:`TERMINATION_REASONS`).
+    """
+    t = float(snap.t[world])
+    z_tilde = snap.z_tilde[world].tolist()
+    pitch_error = snap.pitch_error[world].tolist()
+    n = len(z_tilde)
+    if isinstance(snap, StepResult):
+        columns = [snap.terms[k][world].tolist() for k in REWARD_TERMS]
+        reason = TERMINATION_REASONS[int(snap.reason[world])]
+    else:
+        columns = [[0.0] * n for _ in REWARD_TERMS]
+        reason = None
+    return [
+        {
+            "t": t,
+            "z_tilde": z_tilde[i],
+            "pitch_error": pitch_error[i],
+            "reward_terms": dict(zip(REWARD_TERMS, (c[i] for c in columns))),
+            "termination_reason": reason,
+        }
+        for i in range(n)
+    ]

@@ -1,0 +1,300 @@
+"""Gymnasium (single-agent) environments on the shared :class:`~.core.FleetCore` (B = 1).
+
+* ``auv_coord_env/DepthControl-v0`` -> :class:`DepthControlEnv`: one vehicle
+  that hears the virtual leader (preset ``"single"``).
+* ``auv_coord_env/FleetDepthControl-v0`` -> :class:`FleetDepthControlEnv`: one
+  centralised controller for all N vehicles (preset ``"paper"``).
+
+Both use the observation layout, reward and termination of the multi-agent
+env (:class:`~.pettingzoo_env.AUVCoordParallelEnv`), with ``message_dim = 0``:
+a single controller that sees every vehicle has no use for a message channel.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+
+from .config import REWARD_TERMS, EnvConfig
+from .core import TERMINATION_REASONS, FleetCore, Snapshot, StepResult, agent_infos
+from .rendering import FleetRenderer
+
+__all__ = ["DepthControlEnv", "FleetDepthControlEnv", "fleet_info", "rudder_only_config"]
+
+
+def rudder_only_config(owner: str, preset: str, config: EnvConfig | None,
+                       kwargs: dict[str, Any]) -> EnvConfig:
+    """The EnvConfig of a centralised (rudder-only) env: ``message_dim`` defaults to 0
+    and must be 0; ``preset`` is the default preset."""
+    if config is None:
+        kwargs = {"preset": preset, "message_dim": 0, **kwargs}
+        cfg = EnvConfig.from_kwargs(**kwargs)
+    elif isinstance(config, EnvConfig):
+        cfg = config.replace(**kwargs) if kwargs else config
+    else:
+        raise TypeError(f"config: expected an EnvConfig, got {type(config).__name__}")
+    if cfg.message_dim != 0:
+        raise ValueError(
+            f"message_dim: {owner} is rudder-only (one controller sees every vehicle, so "
+            f"there is no message channel); must be 0, got {cfg.message_dim}"
+        )
+    return cfg
+
+
+class _OneWorldEnv(gymnasium.Env):
+    """Shared shell: FleetCore with one world, rudder-only actions."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    _default_preset = "paper"
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        cfg = rudder_only_config(type(self).__name__, self._default_preset, config, kwargs)
+        self._check(cfg)
+        self.config = cfg
+        self.render_mode = cfg.render_mode
+        self.core = FleetCore(cfg, n_worlds=1)
+        self.layout = self.core.layout
+        self._renderer: FleetRenderer | None = None
+
+    def _check(self, cfg: EnvConfig) -> None:
+        pass
+
+    # hooks of the subclasses
+    def _obs(self, snap: Snapshot) -> np.ndarray:
+        raise NotImplementedError
+
+    def _info(self, snap: Snapshot) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _reward(self, res: StepResult) -> float:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ api
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode; ``seed`` re-seeds ``np_random``; ``options`` is unused in v0."""
+        super().reset(seed=seed)
+        snap = self.core.reset(self.np_random)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(snap), self._info(snap)
+
+    def step(self, action):
+        shape = self.action_space.shape
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action: not numeric ({exc})") from None
+        if a.shape != shape:
+            raise ValueError(f"action: expected shape {shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action: must be finite, got {a!r}")
+        res = self.core.step(a.reshape(1, self.core.n_vehicles, 1))
+        if self.render_mode == "human":
+            self.render()
+        return (self._obs(res), self._reward(res), bool(res.terminated[0]),
+                bool(res.truncated[0]), self._info(res))
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if self._renderer is None:
+            self._renderer = FleetRenderer(self.render_mode, fps=self.metadata["render_fps"])
+        return self._renderer.render(self.core, 0)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+
+class DepthControlEnv(_OneWorldEnv):
+    """Depth control of one AUV that hears the virtual leader.
+
+    ## Description
+
+    The single-vehicle case of :class:`~.pettingzoo_env.AUVCoordParallelEnv`
+    (preset ``"single"``: n_vehicles = 1, star graph, initial depth drawn from
+    [5, 35] m, desired depth 20 m, 300 s).  Reach and hold z_d with the stern plane.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float64)``: ``a[0] * rudder_limit`` is the rudder command
+    [rad]; values outside [-1, 1] are clipped; wrong shape or non-finite raise
+    ``ValueError``.
+
+    ## Observation Space
+
+    ``Box(low, high, (9,), float64)``: indices 0-8 of the multi-agent layout
+    (no neighbour slots):
+
+    =====  ===================================  =======  ===========
+    index  quantity                             unit     bounds
+    =====  ===================================  =======  ===========
+    0      depth z (positive down)              m        (-inf, inf)
+    1      pitch theta (nose up positive)       rad      (-inf, inf)
+    2      pitch rate q                         rad/s    (-inf, inf)
+    3      heave velocity w                     m/s      (-inf, inf)
+    4      surge velocity u                     m/s      (-inf, inf)
+    5      hears the leader (always 1 here)     flag     [0, 1]
+    6      leader weight a_10 (1)               --       [0, 1]
+    7      desired depth z_d                    m        (-inf, inf)
+    8      desired depth rate                   m/s      (-inf, inf)
+    =====  ===================================  =======  ===========
+
+    ## Rewards
+
+    As the multi-agent env: ``-w_depth c((z - z_d)^2 / s_z^2) - w_pitch c(theta^2 /
+    s_theta^2) - w_effort (delta / delta_max)^2`` per step, c(y) = y / (1 + y),
+    and ``-w_termination`` once on early termination.
+
+    ## Starting State
+
+    Level flight at cruise speed, depth from ``initial_depth_range`` (or fixed
+    ``initial_depths``), drawn from ``np_random``.
+
+    ## Episode End
+
+    Terminated on surface breach, ``max_depth``, ``max_pitch`` or a non-finite
+    state (``info["termination_reason"]``); truncated after ``episode_steps``
+    (6000 by default; the registered ``max_episode_steps`` is the same).
+
+    ## Arguments
+
+    The keys of :class:`~auv_coord_env.envs.config.EnvConfig`; ``n_vehicles``
+    must stay 1 and ``message_dim`` 0.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    _default_preset = "single"
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        super().__init__(config, **kwargs)
+        low, high = self.layout.bounds()
+        self.observation_space = gymnasium.spaces.Box(low, high, dtype=np.float64)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+
+    def _check(self, cfg: EnvConfig) -> None:
+        if cfg.n_vehicles != 1:
+            raise ValueError(f"n_vehicles: DepthControlEnv has one vehicle, got {cfg.n_vehicles}")
+
+    def _obs(self, snap: Snapshot) -> np.ndarray:
+        return snap.obs[0, 0]
+
+    def _info(self, snap: Snapshot) -> dict[str, Any]:
+        return agent_infos(snap)[0]
+
+    def _reward(self, res: StepResult) -> float:
+        return float(res.reward[0, 0])
+
+
+class FleetDepthControlEnv(_OneWorldEnv):
+    """Centralised control of an AUV fleet: one agent commands all N rudders.
+
+    ## Description
+
+    The scenario of :class:`~.pettingzoo_env.AUVCoordParallelEnv` (preset
+    ``"paper"`` by default) driven by a single controller.  It sees every
+    vehicle's decentralised observation, so ``message_dim`` is 0.
+
+    ## Action Space
+
+    ``Box(-1, 1, (N,), float64)``: ``a[i] * rudder_limit`` is vehicle i+1's
+    rudder command [rad]; clipped to [-1, 1]; wrong shape or non-finite raise
+    ``ValueError``.
+
+    ## Observation Space
+
+    ``Box(low, high, (N * D,), float64)``: the concatenation of the N agents'
+    observations of the multi-agent env (each of length D = 9 + 7 K, layout
+    :class:`~auv_coord_env.envs.core.ObservationLayout`), vehicle 1 first;
+    ``obs.reshape(N, D)`` recovers them.
+
+    ## Rewards
+
+    The mean over vehicles of the multi-agent env's individual rewards
+    (``info["agent_rewards"]``), so the per-step scale is the same.
+
+    ## Starting State
+
+    As the multi-agent env (``initial_depths`` or ``initial_depth_range``).
+
+    ## Episode End
+
+    As the multi-agent env; ``info["termination_reason"]``.
+
+    ## Arguments
+
+    The keys of :class:`~auv_coord_env.envs.config.EnvConfig`; ``message_dim``
+    must be 0.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        super().__init__(config, **kwargs)
+        n, d = self.core.n_vehicles, self.layout.obs_dim
+        low, high = self.layout.bounds()
+        self.observation_space = gymnasium.spaces.Box(
+            np.tile(low, n), np.tile(high, n), dtype=np.float64
+        )
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
+        self._obs_shape = (n * d,)
+
+    def _obs(self, snap: Snapshot) -> np.ndarray:
+        return snap.obs[0].reshape(self._obs_shape)
+
+    def _info(self, snap: Snapshot) -> dict[str, Any]:
+        return fleet_info(snap, 0)
+
+    def _reward(self, res: StepResult) -> float:
+        return float(res.individual[0].mean())
+
+
+def fleet_info(snap: Snapshot, world: int | None = None) -> dict[str, Any]:
+    """Info of the centralised fleet envs (copies, never views of the core's arrays).
+
+    ``world`` an int: per-vehicle arrays of shape (N,), ``t`` a float and
+    ``termination_reason`` None or a name.  ``world=None`` (the vector env): the
+    same keys batched over worlds, (B, N) / (B,) arrays (``termination_reason``
+    an object array), each top-level key with its ``"_key"`` mask (all True),
+    as Gymnasium's vector envs do.
+    """
+    w = slice(None) if world is None else world
+    if isinstance(snap, StepResult):
+        terms = {k: snap.terms[k][w].copy() for k in REWARD_TERMS}
+        agent_rewards = snap.individual[w].copy()
+        codes = np.atleast_1d(snap.reason[w])
+    else:
+        terms = {k: np.zeros_like(snap.z_tilde[w]) for k in REWARD_TERMS}
+        agent_rewards = np.zeros_like(snap.z_tilde[w])
+        codes = np.zeros(np.atleast_1d(snap.t[w]).shape, dtype=np.int8)
+    reasons = np.empty(codes.shape, dtype=object)
+    reasons[:] = [TERMINATION_REASONS[int(c)] for c in codes]
+    info: dict[str, Any] = {
+        "t": float(snap.t[w]) if world is not None else snap.t.copy(),
+        "z_tilde": snap.z_tilde[w].copy(),
+        "pitch_error": snap.pitch_error[w].copy(),
+        "reward_terms": terms,
+        "agent_rewards": agent_rewards,
+        "termination_reason": reasons[0] if world is not None else reasons,
+    }
+    if world is None:
+        n_worlds = snap.t.shape[0]
+        for key in list(info):
+            info[f"_{key}"] = np.ones(n_worlds, dtype=bool)
+    return info

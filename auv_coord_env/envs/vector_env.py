@@ -1,0 +1,188 @@
+"""B worlds of the centralised fleet env in one :class:`~.core.FleetCore` (no loop over worlds).
+
+Reachable as ``gymnasium.make_vec("auv_coord_env/FleetDepthControl-v0", num_envs=B,
+vectorization_mode="vector_entry_point", **config)``.  World b behaves exactly
+like a :class:`~.gym_envs.FleetDepthControlEnv` started from the same initial
+state and given the same actions.
+
+Autoreset (``gymnasium.vector.AutoresetMode``, gymnasium >= 1.0):
+
+* ``NEXT_STEP`` (default, Gymnasium's default): the step that ends world b
+  returns its final observation; the *next* ``step`` ignores b's action, resets
+  b and returns its first observation with reward 0 and terminated = truncated
+  = False.
+* ``SAME_STEP``: the ending step resets b at once and returns the new first
+  observation; the final one is in ``infos["final_obs"][b]`` and the final
+  infos in ``infos["final_info"]`` (both with ``"_"`` masks).
+* ``DISABLED``: no autoreset; reset finished worlds with
+  ``reset(options={"reset_mask": mask})``; stepping a finished world raises.
+
+All initial-state draws of all worlds come from the env's one ``np_random``
+(world order, then vehicle order).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .config import EnvConfig
+from .core import FleetCore
+from .gym_envs import FleetDepthControlEnv, fleet_info, rudder_only_config
+from .rendering import FleetRenderer
+
+__all__ = ["FleetVectorEnv"]
+
+
+class FleetVectorEnv(VectorEnv):
+    """Vectorised :class:`~.gym_envs.FleetDepthControlEnv`: observations (B, N * D),
+    actions (B, N) in [-1, 1] (clipped), rewards (B,) (mean over the vehicles).
+
+    Parameters
+    ----------
+    num_envs
+        B >= 1 worlds.
+    max_episode_steps
+        Passed by ``gymnasium.make_vec`` from the registration: the episode
+        ends at min(config episode length, max_episode_steps), as with
+        ``gymnasium.make``'s TimeLimit.
+    autoreset_mode
+        An :class:`gymnasium.vector.AutoresetMode` or its value string.
+    config, **kwargs
+        An :class:`~.config.EnvConfig` or its keys (default preset ``"paper"``,
+        ``message_dim`` 0).
+    """
+
+    # gymnasium API: a dict attribute; each instance replaces it with its autoreset mode
+    metadata = {  # noqa: RUF012
+        "render_modes": ["rgb_array"],
+        "render_fps": 20,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        config: EnvConfig | None = None,
+        **kwargs: Any,
+    ) -> None:
+        cfg = rudder_only_config(type(self).__name__, FleetDepthControlEnv._default_preset,
+                                 config, kwargs)
+        if max_episode_steps is not None:
+            if isinstance(max_episode_steps, bool) or not isinstance(
+                    max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
+                raise ValueError(
+                    f"max_episode_steps: must be an integer >= 1, got {max_episode_steps!r}"
+                )
+            if max_episode_steps < cfg.n_steps:
+                cfg = cfg.replace(episode_steps=int(max_episode_steps))
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(
+                f"autoreset_mode: must be one of {[m.value for m in AutoresetMode]}, "
+                f"got {autoreset_mode!r}"
+            ) from None
+        if cfg.render_mode not in (None, "rgb_array"):
+            raise ValueError(
+                f"render_mode: FleetVectorEnv supports None or 'rgb_array', got {cfg.render_mode!r}"
+            )
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
+        self.config = cfg
+        self.render_mode = cfg.render_mode
+        self.num_envs = int(num_envs)
+        self.core = FleetCore(cfg, n_worlds=self.num_envs)
+        self.layout = self.core.layout
+        n, d = self.core.n_vehicles, self.layout.obs_dim
+        low, high = self.layout.bounds()
+        self.single_observation_space = gymnasium.spaces.Box(
+            np.tile(low, n), np.tile(high, n), dtype=np.float64
+        )
+        self.single_action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._obs_shape = (self.num_envs, n * d)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._renderer: FleetRenderer | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Reset all worlds, or those in ``options["reset_mask"]`` (bool, shape (B,))."""
+        super().reset(seed=seed)
+        mask = None
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"options['reset_mask']: expected shape ({self.num_envs},), got {mask.shape}"
+                )
+        snap = self.core.reset(self.np_random, mask)
+        self._autoreset[slice(None) if mask is None else mask] = False
+        return snap.obs.reshape(self._obs_shape), fleet_info(snap)
+
+    def step(self, actions):
+        B, n = self.num_envs, self.core.n_vehicles
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"actions: not numeric ({exc})") from None
+        if a.shape != (B, n):
+            raise ValueError(f"actions: expected shape (num_envs, N) = ({B}, {n}), got {a.shape}")
+        finite = np.isfinite(a).all(axis=-1)
+        if not finite.all():
+            raise ValueError(
+                f"actions: must be finite; non-finite in world(s) {np.flatnonzero(~finite).tolist()}"
+            )
+        pending = self._autoreset
+        if self.autoreset_mode == AutoresetMode.DISABLED and pending.any():
+            raise RuntimeError(
+                f"step(): world(s) {np.flatnonzero(pending).tolist()} have ended; reset them "
+                "with reset(options={'reset_mask': mask}) (autoreset_mode=DISABLED)"
+            )
+        res = self.core.step(a[..., None])
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and pending.any():
+            res.replace_worlds(pending, self.core.reset(self.np_random, pending))
+        done = res.terminated | res.truncated
+        obs = res.obs.reshape(self._obs_shape)
+        rewards = res.individual.mean(axis=-1)
+        terminated, truncated = res.terminated.copy(), res.truncated.copy()
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            final_obs = np.full(B, None, dtype=object)
+            for b in np.flatnonzero(done):  # only the worlds that just ended
+                final_obs[b] = obs[b].copy()
+            final_info = fleet_info(res)
+            res.replace_worlds(done, self.core.reset(self.np_random, done))
+            infos = fleet_info(res)
+            # the neutral outcome of replace_worlds is for the info only: the
+            # returned rewards and flags are the ending step's
+            infos.update({"final_obs": final_obs, "_final_obs": done.copy(),
+                          "final_info": final_info, "_final_info": done.copy()})
+            self._autoreset = np.zeros(B, dtype=bool)
+        else:
+            infos = fleet_info(res)
+            self._autoreset = done
+        return obs, rewards, terminated, truncated, infos
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            self._renderer = FleetRenderer("rgb_array", fps=self.metadata["render_fps"])
+        return tuple(self._renderer.render(self.core, b) for b in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
