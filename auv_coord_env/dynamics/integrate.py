@@ -23,12 +23,17 @@ def rk4_step(
     params: PlantCoefficients,
     h: float,
     external: np.ndarray | None = None,
+    current: np.ndarray | None = None,
 ) -> np.ndarray:
-    """One classical Runge-Kutta step of :func:`~.plant.dynamics`; shape of ``x``."""
-    k1 = dynamics(t, x, delta, params, external)
-    k2 = dynamics(t + 0.5 * h, x + (0.5 * h) * k1, delta, params, external)
-    k3 = dynamics(t + 0.5 * h, x + (0.5 * h) * k2, delta, params, external)
-    k4 = dynamics(t + h, x + h * k3, delta, params, external)
+    """One classical Runge-Kutta step of :func:`~.plant.dynamics`; shape of ``x``.
+
+    ``external`` and ``current`` (earth-frame water velocity ``(..., 2)``) are
+    held over the step.
+    """
+    k1 = dynamics(t, x, delta, params, external, current)
+    k2 = dynamics(t + 0.5 * h, x + (0.5 * h) * k1, delta, params, external, current)
+    k3 = dynamics(t + 0.5 * h, x + (0.5 * h) * k2, delta, params, external, current)
+    k4 = dynamics(t + h, x + h * k3, delta, params, external, current)
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
@@ -52,6 +57,7 @@ def step(
     substeps: int = 1,
     t: float = 0.0,
     external: np.ndarray | None = None,
+    current: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Advance the plant by one control step ``dt`` [s] with ``substeps`` RK4 steps.
 
@@ -70,6 +76,10 @@ def step(
     external
         Optional body-frame generalised force ``[X, Z, M]``, shape ``(..., 3)``,
         held over the step.
+    current
+        Optional earth-frame water velocity ``[north, down]`` [m/s] at each
+        vehicle, shape ``(..., 2)``, held over the step (for a depth-varying
+        current, evaluate it at the depth at the start of the step).
 
     Returns
     -------
@@ -83,5 +93,5 @@ def step(
     h = dt / substeps
     for k in range(substeps):
         rudder = actuate(rudder, command, params, h)
-        x = rk4_step(t + k * h, x, rudder, params, h, external)
+        x = rk4_step(t + k * h, x, rudder, params, h, external, current)
     return x, rudder

@@ -29,6 +29,17 @@ the vehicle, which already contain the Munk moment, so no added-mass Coriolis
 matrix C_A(v) is added (adding it would count the Munk moment twice and make
 the paper's vehicle diverge).  Surge has propeller thrust, quadratic drag and
 an optional X_wq term.
+
+Water current (optional ``current`` argument of :func:`dynamics`): the
+hydrodynamic, drag, fin and rigid-body Coriolis terms see the velocity relative
+to the water v_r = v - R(theta)^T v_c, the kinematics the velocity over ground
+(Fossen 2011, sec. 8.3).  For a current constant in the earth frame,
+M_RB v_dot + C_RB(v) v = M_RB v_r_dot + C_RB(v_r) v_r (Fossen's property 8.1,
+which holds term by term for this C_RB), so the still-water model holds in
+relative velocities and v_dot = v_r_dot + d(v_c^b)/dt with
+d(v_c^b)/dt = [-q w_c, q u_c, 0] (the body's rotation only).  Neglected: the
+shear of a depth-varying current (its change along the path and over the hull)
+and the thrust's dependence on the advance speed.
 """
 
 from __future__ import annotations
@@ -141,6 +152,7 @@ def dynamics(
     delta: np.ndarray,
     params: PlantCoefficients,
     external: np.ndarray | None = None,
+    current: np.ndarray | None = None,
 ) -> np.ndarray:
     """State derivative ``x_dot = f(t, x, delta, params)``; shape ``(..., 6)``.
 
@@ -159,29 +171,45 @@ def dynamics(
     external
         Optional additional generalised force ``[X, Z, M]`` [N, N, N m] in the
         body frame, shape ``(..., 3)`` (disturbances such as the paper's n_theta).
+    current
+        Optional velocity of the water ``[north, down]`` [m/s] in the earth frame
+        at each vehicle, shape ``(..., 2)`` (e.g. an ocean current at the
+        vehicle's depth).  ``u, w`` in ``x`` stay velocities over ground; the
+        forces use the velocity relative to the water (module docstring).
+        ``None`` is still water.
     """
     p = params
     u, w, q, th = x[..., U], x[..., W], x[..., Q], x[..., THETA]
     s, c = np.sin(th), np.cos(th)
-    uw, uq, uu = u * w, u * q, u * u
+    if current is None:
+        ur, wr = u, w
+    else:
+        # Body-frame current v_c^b = R(theta)^T v_c^n; forces see v_r = v - v_c^b.
+        uc = c * current[..., 0] - s * current[..., 1]
+        wc = s * current[..., 0] + c * current[..., 1]
+        ur, wr = u - uc, w - wc
+    uw, uq, uu = ur * wr, ur * q, ur * ur
     m = p.mass
     net = p.weight - p.buoyancy
 
     # Surge: thrust, drag, X_wq; rigid-body Coriolis m(w q - x_G q^2) moved right.
-    fx = p.thrust + p.X_uu * u * np.abs(u) + p.X_wq * w * q - net * s - m * (w * q - p.x_g * q * q)
+    fx = (
+        p.thrust + p.X_uu * ur * np.abs(ur) + p.X_wq * wr * q - net * s
+        - m * (wr * q - p.x_g * q * q)
+    )
     # Heave: lumped lift (eq. 7's Z_delta delta is Z_uud u^2 delta), rigid m(u q + z_G q^2).
     fz = (
         p.Z_uw * uw + p.Z_uq * uq + p.Z_uud * uu * delta
-        + p.Z_ww * w * np.abs(w) + p.Z_qq * q * np.abs(q)
+        + p.Z_ww * wr * np.abs(wr) + p.Z_qq * q * np.abs(q)
         + net * c + m * (uq + p.z_g * q * q)
     )
     # Pitch: lumped moment, restoring moment g(theta) of eq. (6), rigid-body coupling.
     fm = (
         p.M_uw * uw + p.M_uq * uq + p.M_uud * uu * delta
-        + p.M_ww * w * np.abs(w) + p.M_qq * q * np.abs(q)
+        + p.M_ww * wr * np.abs(wr) + p.M_qq * q * np.abs(q)
         - (p.z_g * p.weight - p.z_b * p.buoyancy) * s
         - (p.x_g * p.weight - p.x_b * p.buoyancy) * c
-        - m * p.z_g * w * q - m * p.x_g * uq
+        - m * p.z_g * wr * q - m * p.x_g * uq
     )
     if external is not None:
         fx = fx + external[..., 0]
@@ -193,6 +221,10 @@ def dynamics(
     out[..., U] = mi[..., 0, 0] * fx + mi[..., 0, 1] * fz + mi[..., 0, 2] * fm
     out[..., W] = mi[..., 1, 0] * fx + mi[..., 1, 1] * fz + mi[..., 1, 2] * fm
     out[..., Q] = mi[..., 2, 0] * fx + mi[..., 2, 1] * fz + mi[..., 2, 2] * fm
+    if current is not None:
+        # v_dot = v_r_dot + d(v_c^b)/dt; a current fixed in the earth frame only rotates.
+        out[..., U] -= q * wc
+        out[..., W] += q * uc
     # Kinematics, eq. (2): eta_dot = R(theta) v.
     out[..., X] = u * c + w * s
     out[..., Z] = -u * s + w * c
