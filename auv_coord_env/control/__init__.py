@@ -15,7 +15,15 @@ from .smc import (
 )
 
 __all__ = [
-    "MESSAGE_DIM", "MESSAGE_SCALE", "AdaptationGains", "AdaptiveSlidingModeController",
-    "ControlTerms", "DepthLoopGains", "OwnMeasurements", "SlidingModeController", "SMCGains",
-    "decode_message", "encode_message",
+    "MESSAGE_DIM",
+    "MESSAGE_SCALE",
+    "AdaptationGains",
+    "AdaptiveSlidingModeController",
+    "ControlTerms",
+    "DepthLoopGains",
+    "OwnMeasurements",
+    "SMCGains",
+    "SlidingModeController",
+    "decode_message",
+    "encode_message",
 ]

@@ -47,25 +47,26 @@ rate, pitch, pitch rate, and as its two message floats its pitch reference
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..comms import Inbox
 from ..dynamics.vehicle import PitchModel
+from .depth_loop import coordinated_depth_reference, pitch_command
 
 __all__ = [
     "MESSAGE_DIM",
     "MESSAGE_SCALE",
-    "DepthLoopGains",
-    "SMCGains",
     "AdaptationGains",
-    "OwnMeasurements",
-    "ControlTerms",
-    "SlidingModeController",
     "AdaptiveSlidingModeController",
-    "encode_message",
+    "ControlTerms",
+    "DepthLoopGains",
+    "OwnMeasurements",
+    "SMCGains",
+    "SlidingModeController",
     "decode_message",
+    "encode_message",
 ]
 
 MESSAGE_DIM = 2
@@ -274,18 +275,12 @@ class SlidingModeController:
     def _terms(self, own: OwnMeasurements, inbox: Inbox) -> dict[str, np.ndarray]:
         st, g = self.state, self.depth
         # Outer loop. (15)-(16): z_tilde_i = z_i - sum_j a_ij z_j, leader z_0 = z_d.
-        z_ref = inbox.leader_weight * inbox.leader_depth + inbox.neighbour_sum(inbox.depth)
-        z_ref_rate = (
-            inbox.leader_weight * inbox.leader_depth_rate + inbox.neighbour_sum(inbox.depth_rate)
-        )
+        z_ref, z_ref_rate = coordinated_depth_reference(inbox)
         z_tilde = own.z - z_ref
-        speed = np.hypot(own.u, own.w)
-        alpha = np.arctan2(own.w, own.u)  # (18), sign for NED (see module doc)
-        # (23)-(25): commanded depth rate with the saturation Phi_z, then the guard.
+        # (23)-(25): commanded depth rate with the saturation Phi_z, then (24) with
+        # alpha = atan2(w, u) (sign for NED, see module doc) and the guard.
         rate_cmd = z_ref_rate - g.lambda_z * g.phi_z * np.clip(z_tilde / g.phi_z, -1.0, 1.0)
-        mu_max = math.sin(g.max_path_angle)
-        mu = np.clip(rate_cmd / np.maximum(speed, 1e-6), -mu_max, mu_max)
-        theta_f = alpha - np.arcsin(mu)
+        theta_f, _ = pitch_command(rate_cmd, own.u, own.w, g.max_path_angle)
         # (26): theta_d_ddot = w^2 (theta_f - theta_d) - 2 w theta_d_dot.
         om = g.omega_theta
         theta_d_acc = om * om * (theta_f - st.theta_d) - 2.0 * om * st.theta_d_rate
