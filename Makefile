@@ -11,7 +11,7 @@ OUT    ?= out
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[envs,test]"
+	$(PY) -m pip install -q -e ".[envs,test,fast]"
 	touch $@
 
 main: $(VENV)/.installed
