@@ -16,6 +16,20 @@ pair in a layer clears the other member inherited from the layers below, so
 ``parallel_env(preset="paper", initial_depth_range=[5, 15])`` is unambiguous;
 setting both in the same layer is an error.
 
+``scenario`` (a YAML/JSON file, :mod:`auv_coord_env.scenario`) is a layer of its
+own, applied between the preset and the keyword arguments: defaults, preset,
+the file's keys, then the explicit keys (``docs/scenarios.md``).
+
+Fault keys (all off by default; ``docs/scenarios.md`` has the full schema):
+``link_faults`` (:class:`~auv_coord_env.faults.network.LinkFaults`),
+``topology`` (:class:`Topology`: a switching schedule and/or Markov link
+failures), ``disturbances``
+(:class:`~auv_coord_env.faults.disturbances.Disturbances`) and
+``model_mismatch`` (:class:`~auv_coord_env.faults.mismatch.ModelMismatch`).
+Each takes the object itself, a plain dict of its fields (what a YAML file
+holds) or None (all off); they are stored as the frozen objects, so a config
+with explicit all-off fault dicts equals one without them.
+
 Unknown keys raise ``TypeError`` naming them; bad values raise ``ValueError``
 (``TypeError`` for a wrong type) naming the key, the value and what is allowed.
 This module imports neither gymnasium nor pettingzoo.
@@ -25,19 +39,28 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from os import PathLike
 from typing import Any
 
 import numpy as np
 
 from ..control.smc import MESSAGE_DIM
 from ..dynamics.vehicle import VEHICLE_PRESETS, Vehicle, get_vehicle
-from ..graph import CommGraph, make_graph
+from ..faults.disturbances import Disturbances
+from ..faults.mismatch import HYDRODYNAMIC_FIELDS, ModelMismatch
+from ..faults.network import GilbertElliott, LinkFaults, TopologySchedule
+from ..graph import CommGraph, _validate_adjacency, make_graph
 from ..sim.schedule import DepthSchedule
 
-__all__ = ["PRESETS", "RENDER_MODES", "REWARD_TERMS", "EnvConfig", "RewardWeights"]
+__all__ = ["FAULT_KEYS", "PRESETS", "RENDER_MODES", "REWARD_TERMS", "EnvConfig",
+           "RewardWeights", "Topology"]
+
+#: The config keys of the fault models (all off by default).
+FAULT_KEYS = ("link_faults", "topology", "disturbances", "model_mismatch")
 
 #: Render modes every shell accepts (``None``: no rendering).
 RENDER_MODES = ("rgb_array", "human")
@@ -164,6 +187,274 @@ class RewardWeights:
         return {name: getattr(self, name) for name in REWARD_TERMS}
 
 
+_Adjacency = tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Switching topology of an environment: a schedule of graphs and/or Markov link failures.
+
+    The hashable, comparable config form of
+    :class:`~auv_coord_env.faults.network.TopologySchedule` (which compares by
+    identity); :meth:`schedule` builds that.  Semantics: the module docstring
+    of :mod:`auv_coord_env.faults.network` (item 1).
+
+    switches: ``((t_switch [s], A*), ...)``, times finite, >= 0, strictly
+        increasing; ``A*`` an ``(N+1, N+1)`` adjacency as nested tuples (it may
+        leave vehicles without a path from v0).  The config's ``graph`` is active
+        before the first switch, graph g for ``t >= t_switch``.
+    p_fail, p_recover [1/step]: per-step failure / recovery probability of every
+        edge (``p_fail = 0``: no Markov failures).
+    include_leader: whether links from v0 fail in the Markov model too.
+
+    In a config, ``topology`` also takes a list ``[[t, graph], ...]`` (a
+    schedule) or a dict with keys ``schedule``, ``p_fail``, ``p_recover``,
+    ``include_leader``; a graph is a preset name, an adjacency, or a dict
+    ``{preset: ..., seed: ...}``, ``{edges: [[i, j], ...]}`` or
+    ``{remove: [[i, j], ...], add: [[i, j], ...]}`` (edits of the base graph;
+    ``[i, j]``: vehicle i hears node j, 0 = v0).
+    """
+
+    switches: tuple[tuple[float, _Adjacency], ...] = ()
+    p_fail: float = 0.0
+    p_recover: float = 1.0
+    include_leader: bool = False
+
+    def __post_init__(self) -> None:
+        entries = []
+        for t, adj in self.switches:
+            a = np.asarray(adj, dtype=float)
+            entries.append((float(t), tuple(tuple(float(v) for v in row) for row in a)))
+        object.__setattr__(self, "switches", tuple(entries))
+        sched = self.schedule()  # validates times, graphs and probabilities
+        object.__setattr__(self, "p_fail", sched.p_fail)
+        object.__setattr__(self, "p_recover", sched.p_recover)
+        object.__setattr__(self, "include_leader", sched.include_leader)
+
+    @property
+    def enabled(self) -> bool:
+        """True when the topology can change (a schedule or Markov failures)."""
+        return bool(self.switches) or self.p_fail > 0.0
+
+    def schedule(self) -> TopologySchedule:
+        """The :class:`~auv_coord_env.faults.network.TopologySchedule` for the Network."""
+        return TopologySchedule(
+            switches=[(t, np.array(a)) for t, a in self.switches], p_fail=self.p_fail,
+            p_recover=self.p_recover, include_leader=self.include_leader,
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "schedule": [[t, [list(r) for r in a]] for t, a in self.switches],
+            "p_fail": self.p_fail, "p_recover": self.p_recover,
+            "include_leader": self.include_leader,
+        }
+
+
+_TOPOLOGY_KEYS = ("schedule", "p_fail", "p_recover", "include_leader")
+_LINK_FAULT_KEYS = tuple(f.name for f in dataclasses.fields(LinkFaults))
+_GE_KEYS = tuple(f.name for f in dataclasses.fields(GilbertElliott))
+_MISMATCH_KEYS = ("relative", "uniform", "x_g", "z_g", "buoyancy")
+_GRAPH_DICT_KEYS = ("preset", "seed", "extra_edges", "leader_links", "edges")
+
+
+def _prefixed(exc: Exception, prefix: str) -> Exception:
+    """``exc`` as the same type with ``prefix`` in front: ``"x: ..."`` becomes ``"prefix.x: ..."``."""
+    msg = str(exc)
+    if re.match(r"^[\w\[\]'.]+:", msg):
+        return type(exc)(f"{prefix}.{msg}")
+    return type(exc)(f"{prefix}: {msg}")
+
+
+def _keys_check(name: str, spec: object, allowed: Sequence[str]) -> Mapping[str, Any]:
+    if not isinstance(spec, Mapping):
+        raise TypeError(f"{name}: expected a dict with keys {list(allowed)}, got {spec!r}")
+    unknown = sorted(str(k) for k in set(spec) - set(allowed))
+    if unknown:
+        raise TypeError(f"{name}: unknown key(s) {unknown}; allowed: {list(allowed)}")
+    return spec
+
+
+def _link_faults(spec: object) -> LinkFaults:
+    if spec is None:
+        return LinkFaults()
+    if isinstance(spec, LinkFaults):
+        return spec
+    kw = dict(_keys_check("link_faults", spec, _LINK_FAULT_KEYS))
+    ge = kw.get("gilbert_elliott")
+    if isinstance(ge, Mapping):
+        _keys_check("link_faults.gilbert_elliott", ge, _GE_KEYS)
+        missing = [k for k in ("p_good_to_bad", "p_bad_to_good") if k not in ge]
+        if missing:
+            raise TypeError(
+                f"link_faults.gilbert_elliott: missing key(s) {missing} (required: "
+                f"p_good_to_bad, p_bad_to_good; optional: loss_in_good, loss_in_bad)"
+            )
+        try:
+            kw["gilbert_elliott"] = GilbertElliott(**ge)
+        except (TypeError, ValueError) as exc:
+            raise _prefixed(exc, "link_faults.gilbert_elliott") from None
+    if "max_age" in kw and kw["max_age"] is None:
+        kw["max_age"] = math.inf
+    try:
+        return LinkFaults(**kw)
+    except (TypeError, ValueError) as exc:
+        raise _prefixed(exc, "link_faults") from None
+
+
+def _disturbances(spec: object) -> Disturbances:
+    if spec is None:
+        return Disturbances()
+    if isinstance(spec, Disturbances):
+        return spec
+    if not isinstance(spec, Mapping):
+        raise TypeError(f"disturbances: expected a dict of components, got {spec!r}")
+    for name, sub in spec.items():  # one component at a time: errors name it
+        try:
+            Disturbances.from_dict({name: sub})
+        except (TypeError, ValueError) as exc:
+            msg = str(exc)
+            if msg.startswith("disturbances"):
+                raise type(exc)(msg) from None
+            raise _prefixed(exc, f"disturbances.{name}" if not msg.startswith(f"{name}:")
+                            else "disturbances") from None
+    return Disturbances.from_dict(spec)
+
+
+def _model_mismatch(spec: object) -> ModelMismatch:
+    if spec is None:
+        return ModelMismatch()
+    if isinstance(spec, ModelMismatch):
+        return spec
+    kw = dict(_keys_check("model_mismatch", spec, _MISMATCH_KEYS))
+    rel = kw.pop("relative", None)
+    rel = {} if rel is None else rel
+    if not isinstance(rel, Mapping):
+        raise TypeError(
+            f"model_mismatch.relative: expected a dict {{Vehicle field: bound in [0, 1)}}, "
+            f"got {rel!r}"
+        )
+    rel = dict(rel)
+    if "uniform" in kw:  # shorthand: one bound for every lumped hydrodynamic derivative
+        r = kw.pop("uniform")
+        for name in HYDRODYNAMIC_FIELDS:
+            rel.setdefault(name, r)
+    try:
+        return ModelMismatch(relative=rel, **kw)
+    except (TypeError, ValueError) as exc:
+        raise _prefixed(exc, "model_mismatch") from None
+
+
+def _edge_list(name: str, edges: object, n: int) -> list[tuple[int, int, float]]:
+    if isinstance(edges, (str, bytes)) or not isinstance(edges, Sequence):
+        raise TypeError(f"{name}: expected a list of [i, j] (vehicle i hears node j), got {edges!r}")
+    out = []
+    for k, e in enumerate(edges):
+        ok = isinstance(e, Sequence) and not isinstance(e, str) and len(e) in (2, 3)
+        if ok:
+            i, j = e[0], e[1]
+            ok = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in (i, j))
+        if not ok or not (1 <= i <= n and 0 <= j <= n and i != j):
+            raise ValueError(
+                f"{name}[{k}]: expected [i, j] or [i, j, weight] with vehicle i in [1, {n}] "
+                f"hearing node j in [0, {n}] (0 = v0), j != i; got {e!r}"
+            )
+        w = _finite(f"{name}[{k}] weight", e[2], low=0.0) if len(e) == 3 else 1.0
+        out.append((int(i), int(j), w))
+    return out
+
+
+def _graph_from_dict(name: str, spec: Mapping, n: int) -> np.ndarray:
+    """Adjacency A* from ``{preset: ..., seed, extra_edges, leader_links}`` or ``{edges: ...}``."""
+    _keys_check(name, spec, _GRAPH_DICT_KEYS)
+    if "edges" in spec:
+        if len(spec) != 1:
+            raise TypeError(f"{name}: 'edges' takes no other key, got {sorted(spec)}")
+        adj = np.zeros((n + 1, n + 1))
+        for i, j, w in _edge_list(f"{name}.edges", spec["edges"], n):
+            adj[i, j] = w
+        return adj
+    if "preset" not in spec:
+        raise TypeError(f"{name}: a graph dict needs 'preset' or 'edges', got {dict(spec)!r}")
+    opts = {k: spec[k] for k in ("extra_edges", "leader_links") if k in spec}
+    try:
+        return make_graph(spec["preset"], n, rng=spec.get("seed"), **opts).adjacency
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"{name}: {exc}") from None
+
+
+def _schedule_graph(name: str, spec: object, base: np.ndarray, n: int) -> np.ndarray:
+    """A schedule entry's graph: name, adjacency, graph dict or edits of the base graph."""
+    if isinstance(spec, CommGraph):
+        adj = spec.adjacency
+    elif isinstance(spec, str):
+        try:
+            adj = make_graph(spec, n).adjacency
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(f"{name}: {exc}") from None
+    elif isinstance(spec, Mapping) and ({"remove", "add"} & set(spec)):
+        _keys_check(name, spec, ("remove", "add"))
+        adj = np.array(base, dtype=float)
+        for i, j, _ in _edge_list(f"{name}.remove", spec.get("remove", []), n):
+            if adj[i, j] == 0.0:
+                raise ValueError(f"{name}.remove: the base graph has no link [{i}, {j}] to remove")
+            adj[i, j] = 0.0
+        for i, j, w in _edge_list(f"{name}.add", spec.get("add", []), n):
+            adj[i, j] = w
+    elif isinstance(spec, Mapping):
+        adj = _graph_from_dict(name, spec, n)
+    else:
+        try:
+            adj = _validate_adjacency(spec)  # type: ignore[arg-type]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name}: invalid adjacency ({exc})") from None
+    if adj.shape != (n + 1, n + 1):
+        raise ValueError(f"{name}: expected an ({n + 1}, {n + 1}) adjacency A*, got {adj.shape}")
+    try:
+        return _validate_adjacency(adj)
+    except ValueError as exc:
+        raise ValueError(f"{name}: {exc}") from None
+
+
+def _topology(spec: object, base: np.ndarray, n: int) -> Topology:
+    if spec is None:
+        return Topology()
+    if isinstance(spec, Topology):
+        for k, (_, a) in enumerate(spec.switches):
+            if np.shape(a) != (n + 1, n + 1):
+                raise ValueError(
+                    f"topology.schedule[{k}]: expected an ({n + 1}, {n + 1}) adjacency, "
+                    f"got {np.shape(a)}"
+                )
+        return spec
+    if isinstance(spec, TopologySchedule):
+        spec = {"schedule": [[t, a] for t, a in spec.switches], "p_fail": spec.p_fail,
+                "p_recover": spec.p_recover, "include_leader": spec.include_leader}
+    if isinstance(spec, Sequence) and not isinstance(spec, (str, bytes)):
+        spec = {"schedule": spec}
+    kw = dict(_keys_check("topology", spec, _TOPOLOGY_KEYS))
+    sched = kw.pop("schedule", None) or []
+    if isinstance(sched, (str, bytes)) or not isinstance(sched, Sequence):
+        raise TypeError(f"topology.schedule: expected a list of [t_switch, graph], got {sched!r}")
+    switches = []
+    for k, entry in enumerate(sched):
+        if isinstance(entry, (str, bytes)) or not isinstance(entry, Sequence) or len(entry) != 2:
+            raise TypeError(
+                f"topology.schedule[{k}]: expected [t_switch_s, graph], got {entry!r}"
+            )
+        t = _finite(f"topology.schedule[{k}] t_switch", entry[0], low=0.0, unit="s")
+        if switches and t <= switches[-1][0]:
+            raise ValueError(
+                f"topology.schedule[{k}]: switch times must be strictly increasing, got "
+                f"{switches[-1][0]:g} then {t:g}"
+            )
+        switches.append((t, _schedule_graph(f"topology.schedule[{k}]", entry[1], base, n)))
+    try:
+        return Topology(switches=tuple(switches), **kw)
+    except (TypeError, ValueError) as exc:
+        raise _prefixed(exc, "topology") from None
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Validated configuration of an AUV-fleet environment (SI units).
@@ -194,6 +485,13 @@ class EnvConfig:
     max_pitch: float = math.radians(45.0)  # [rad] terminate when any |theta| > max_pitch
     message_dim: int = MESSAGE_DIM  # M floats broadcast per vehicle per step (0 allowed)
     render_mode: str | None = None  # None, "rgb_array" or "human"
+    # faults (all off by default; docs/scenarios.md)
+    link_faults: LinkFaults | Mapping | None = field(default_factory=LinkFaults)
+    topology: Topology | Mapping | Sequence | None = field(default_factory=Topology)
+    disturbances: Disturbances | Mapping | None = field(default_factory=Disturbances)
+    model_mismatch: ModelMismatch | Mapping | None = field(default_factory=ModelMismatch)
+    # the scenario file applied (provenance only: its keys are already in the fields above)
+    scenario: str | None = field(default=None, compare=False)
 
     # --------------------------------------------------------------- validation
     def __post_init__(self) -> None:
@@ -203,8 +501,16 @@ class EnvConfig:
         n = _integer("n_vehicles", self.n_vehicles, low=1)
         setf(self, "n_vehicles", n)
 
-        # graph: a name stays a name (readable to_dict); an array becomes a CommGraph
-        if not isinstance(self.graph, (str, CommGraph)):
+        # graph: a name stays a name (readable to_dict); an array or a graph dict
+        # ({preset: random_tree, seed: 3, extra_edges: 4} or {edges: [[i, j], ...]})
+        # becomes a CommGraph
+        if isinstance(self.graph, Mapping):
+            adj = _graph_from_dict("graph", self.graph, n)
+            try:
+                setf(self, "graph", CommGraph(adj))
+            except ValueError as exc:
+                raise ValueError(f"graph: {exc}") from None
+        elif not isinstance(self.graph, (str, CommGraph)):
             try:
                 setf(self, "graph", CommGraph(np.asarray(self.graph, dtype=float)))
             except (TypeError, ValueError) as exc:
@@ -307,6 +613,16 @@ class EnvConfig:
                 )
             setf(self, "episode_duration", d)
 
+        # faults
+        setf(self, "link_faults", _link_faults(self.link_faults))
+        setf(self, "topology", _topology(self.topology, g.adjacency, n))
+        setf(self, "disturbances", _disturbances(self.disturbances))
+        setf(self, "model_mismatch", _model_mismatch(self.model_mismatch))
+        if self.scenario is not None:
+            if not isinstance(self.scenario, (str, PathLike)):
+                raise TypeError(f"scenario: expected a file path, got {self.scenario!r}")
+            setf(self, "scenario", str(self.scenario))
+
     @staticmethod
     def _sequence(name: str, value: object) -> tuple[float, ...]:
         if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
@@ -335,6 +651,25 @@ class EnvConfig:
         return (get_vehicle(self.vehicle),) * self.n_vehicles
 
     @property
+    def network_enabled(self) -> bool:
+        """True when delivery needs the :class:`~auv_coord_env.faults.network.Network`.
+
+        That is: a topology that changes, a delay, packet loss or a message
+        period > 1.  The other LinkFaults fields (``max_age``, ``isolation``,
+        ``initial_handshake``, ``staggered_phases``, ``leader_faults``) change
+        nothing without those (the Network then equals ``SlotTable.deliver``).
+        """
+        f = self.link_faults
+        return (self.topology.enabled or f.max_delay_steps > 0 or f.lossy  # type: ignore[union-attr]
+                or f.message_period_steps > 1)  # type: ignore[union-attr]
+
+    @property
+    def faults_enabled(self) -> bool:
+        """True when any fault model is on (else the env takes the ideal fast path)."""
+        return (self.network_enabled or self.disturbances.enabled  # type: ignore[union-attr]
+                or self.model_mismatch.enabled)  # type: ignore[union-attr]
+
+    @property
     def n_steps(self) -> int:
         """Episode length in control steps: ``episode_steps`` or round(duration / dt)."""
         if self.episode_steps is not None:
@@ -353,14 +688,16 @@ class EnvConfig:
 
     @classmethod
     def from_kwargs(cls, **config: Any) -> EnvConfig:
-        """Defaults, then ``PRESETS[preset]`` (default ``"paper"``), then ``config``.
+        """Defaults, then ``PRESETS[preset]`` (default ``"paper"``), then the keys of the
+        file ``scenario`` (if given), then ``config``.
 
         Raises
         ------
         TypeError
             Unknown key(s), e.g. ``unknown config key(s) ['n_vehicle']; allowed: [...]``.
         ValueError
-            Unknown preset or an invalid value (the message names the key).
+            Unknown preset or an invalid value (the message names the key; for a
+            bad scenario file also the file).
         """
         allowed = cls.allowed_keys()
         unknown = sorted(set(config) - set(allowed))
@@ -369,26 +706,47 @@ class EnvConfig:
         preset = config.get("preset", "paper")
         if not isinstance(preset, str) or preset not in PRESETS:
             raise ValueError(f"preset: unknown preset {preset!r}; allowed: {sorted(PRESETS)}")
+        layers: list[Mapping[str, Any]] = [PRESETS[preset]]
+        if config.get("scenario") is not None:
+            layers.append(_scenario_keys(config["scenario"]))
+        layers.append(config)
         merged: dict[str, Any] = {}
-        for layer in (PRESETS[preset], config):
+        for layer in layers:
             merged = _overlay(merged, layer)
         merged["preset"] = preset
         return cls(**merged)
 
     def replace(self, **changes: Any) -> EnvConfig:
-        """A validated copy with some keys changed (alternatives handled as in from_kwargs)."""
+        """A validated copy with some keys changed (alternatives handled as in from_kwargs;
+        a new ``scenario`` applies its file's keys before the other changes)."""
         unknown = sorted(set(changes) - set(self.allowed_keys()))
         if unknown:
             raise TypeError(f"unknown config key(s) {unknown}; allowed: {self.allowed_keys()}")
         current = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if changes.get("scenario") is not None:
+            current = _overlay(current, _scenario_keys(changes["scenario"]))
         return EnvConfig(**_overlay(current, changes))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-Python (YAML/JSON-friendly) keys; ``EnvConfig.from_kwargs(**d)`` rebuilds it."""
+        """Plain-Python (YAML/JSON-friendly) keys; ``EnvConfig.from_kwargs(**d)`` rebuilds it.
+
+        ``scenario`` is left out: its keys are already resolved into the others, so
+        the dict does not depend on the file.
+        """
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, CommGraph):
+            if f.name == "scenario":
+                continue
+            if isinstance(v, LinkFaults):
+                v = _link_faults_to_plain(v)
+            elif isinstance(v, Topology):
+                v = v.as_dict()
+            elif isinstance(v, Disturbances):
+                v = v.to_dict()
+            elif isinstance(v, ModelMismatch):
+                v = {"relative": v.bounds, "x_g": v.x_g, "z_g": v.z_g, "buoyancy": v.buoyancy}
+            elif isinstance(v, CommGraph):
                 v = v.adjacency.tolist()
             elif isinstance(v, DepthSchedule):
                 v = v.depths[0] if len(v.times) == 1 else [list(p) for p in zip(v.times, v.depths)]
@@ -413,14 +771,50 @@ def _overlay(base: dict[str, Any], layer: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _scenario_keys(path: object) -> dict[str, Any]:
+    from ..scenario import load_scenario  # scenario imports this module
+
+    return dict(load_scenario(path).keys)
+
+
+def _link_faults_to_plain(f: LinkFaults) -> dict[str, Any]:
+    out = {k.name: getattr(f, k.name) for k in dataclasses.fields(f)}
+    ge = out["gilbert_elliott"]
+    if ge is not None:
+        out["gilbert_elliott"] = {k.name: getattr(ge, k.name) for k in dataclasses.fields(ge)}
+    return out
+
+
+_VEHICLE_DICT_KEYS = ("preset", "replace", "scale")
+
+
 def _vehicle(spec: object) -> str | Vehicle:
     if isinstance(spec, Vehicle):
         return spec
-    if isinstance(spec, Mapping):
+    if isinstance(spec, Mapping) and "preset" in spec:
+        # {preset: remus100, scale: {field: factor}, replace: {field: value}}
+        _keys_check("vehicle", spec, _VEHICLE_DICT_KEYS)
+        v = get_vehicle(_vehicle(spec["preset"]))
+        names = [f.name for f in dataclasses.fields(Vehicle)]
+        scale = _keys_check("vehicle.scale", spec.get("scale") or {}, names)
+        changes = dict(_keys_check("vehicle.replace", spec.get("replace") or {}, names))
         try:
-            return Vehicle(**dict(spec))
+            v = v.scaled(**scale) if scale else v
+            if changes:
+                changes.setdefault("name", f"{v.name}+modified")
+                v = v.replace(**changes)
+        except (TypeError, ValueError) as exc:
+            raise _prefixed(exc, "vehicle") from None
+        return v
+    if isinstance(spec, Mapping):
+        fields_ = dict(spec)
+        fields_.setdefault("name", "custom")
+        try:
+            return Vehicle(**fields_)
         except TypeError as exc:
             raise TypeError(f"vehicle: invalid Vehicle fields ({exc})") from exc
+        except ValueError as exc:
+            raise _prefixed(exc, "vehicle") from None
     if isinstance(spec, str) and spec in VEHICLE_PRESETS:
         return spec
     raise ValueError(

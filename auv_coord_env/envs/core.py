@@ -14,12 +14,36 @@ that the out-neighbours receive in observation k+1; the plant then advances by
 
 Observation layout: :class:`ObservationLayout` (the single definition; the
 baselines decode observations with it).
+
+Faults (config keys ``link_faults``, ``topology``, ``disturbances``,
+``model_mismatch``; ``docs/scenarios.md``).  With all of them off the core takes
+exactly the ideal path above (no fault object exists; bit-identical to the env
+before faults existed).  Otherwise, per step:
+
+1. the rudder command passes the actuator delay (``disturbances.actuator_delay``);
+2. the plant advances with the external force (waves, pitch moment) and the
+   water current evaluated at the state at the start of the step, held over it;
+3. every vehicle *measures* its state (``disturbances.sensor_noise``): its own
+   observation and the packet it sends hold the measured depth, pitch and pitch
+   rate (and the depth rate computed from them); heave and surge are not
+   corrupted;
+4. the :class:`~auv_coord_env.faults.network.Network` delivers the packets
+   (delay, loss, message rate, switching topology, hold, isolation policy):
+   the slots' ``age`` is the age of the held data.
+
+Rewards, termination and ``z_tilde`` / ``pitch_error`` always use the TRUE
+state and the nominal (base) graph: the task does not change when links fail.
+``reset`` draws, from the given generator and in this order: the initial depths,
+the model mismatch (a plant per world and vehicle; the controllers keep the
+nominal model), the disturbances' episode values, the network's fault states;
+then the first measurement and delivery.  A seed therefore reproduces an
+episode exactly, faults included.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import ClassVar
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -27,6 +51,7 @@ from ..comms import Inbox, SlotTable
 from ..control.smc import OwnMeasurements
 from ..dynamics.integrate import step as plant_step
 from ..dynamics.plant import THETA, Q, U, W, X, Z, coefficients, level_flight_state
+from ..faults.network import Network
 from ..sim.closed_loop import depth_rate
 from .config import REWARD_TERMS, EnvConfig
 
@@ -213,6 +238,9 @@ class Snapshot:
 
     ``obs`` (B, N, obs_dim); ``z_tilde`` and ``pitch_error`` (B, N) [m, rad], the
     coordinated errors of the true states; ``t`` and ``desired_depth`` (B,) [s, m].
+    ``disconnected`` and ``isolated`` (B, N) bool: the network's status (no path
+    from v0 over working links; no usable input, so the isolation policy acts),
+    None when the config has no communication faults.
     """
 
     obs: np.ndarray
@@ -220,6 +248,8 @@ class Snapshot:
     pitch_error: np.ndarray
     t: np.ndarray
     desired_depth: np.ndarray
+    disconnected: np.ndarray | None = field(default=None, kw_only=True)
+    isolated: np.ndarray | None = field(default=None, kw_only=True)
 
 
 @dataclass
@@ -243,8 +273,11 @@ class StepResult(Snapshot):
     def replace_worlds(self, mask: np.ndarray, snap: Snapshot) -> None:
         """In place: worlds in ``mask`` take ``snap``'s values and a neutral outcome
         (reward 0, not done), as after an autoreset."""
-        for name in ("obs", "z_tilde", "pitch_error", "t", "desired_depth"):
-            getattr(self, name)[mask] = getattr(snap, name)[mask]
+        for name in ("obs", "z_tilde", "pitch_error", "t", "desired_depth", "disconnected",
+                     "isolated"):
+            mine, theirs = getattr(self, name), getattr(snap, name)
+            if mine is not None and theirs is not None:
+                mine[mask] = theirs[mask]
         for arr in (self.reward, self.individual, *self.terms.values()):
             arr[mask] = 0.0
         self.terminated[mask] = False
@@ -272,6 +305,14 @@ class FleetCore:
         The message part of each vehicle's last action (zeros after reset).
     steps : ndarray, shape (B,), int64
         Control steps since each world's reset; time is ``steps * control_dt``.
+    network : Network or None
+        The communication fault model (None: ideal delivery through ``slots``);
+        ``network.status()`` has the full link state of the last delivery.
+    disturbances : DisturbanceState or None
+        The runtime disturbance state (None: no disturbance configured).
+    true_vehicles : ndarray of Vehicle, shape (B, N), or None
+        The plants drawn by the model mismatch at the last reset (None: the
+        nominal ``vehicles``).
     """
 
     def __init__(self, config: EnvConfig, n_worlds: int = 1) -> None:
@@ -284,7 +325,18 @@ class FleetCore:
         self.n_worlds = B = int(n_worlds)
         self.graph = config.comm_graph
         self.n_vehicles = N = self.graph.n_vehicles
-        self.slots = SlotTable.from_graph(self.graph)
+        # the ideal slot table, or the fault Network (its slots span the union of
+        # every graph the topology can take, so a layout holds for the episode)
+        self.network: Network | None = None
+        if config.network_enabled:
+            self.network = Network(
+                self.graph, faults=config.link_faults,  # type: ignore[arg-type]
+                topology=config.topology.schedule(),  # type: ignore[union-attr]
+                dt=config.control_dt, batch_shape=(B,),
+            )
+            self.slots = self.network.slots
+        else:
+            self.slots = SlotTable.from_graph(self.graph)
         self.layout = ObservationLayout(self.slots.n_slots, config.message_dim)
         self.message_dim = M = config.message_dim
         self.action_dim = 1 + M
@@ -318,6 +370,24 @@ class FleetCore:
         w = config.reward_weights
         self._w = {name: getattr(w, name) for name in REWARD_TERMS}
         self._team = config.team_reward
+
+        # faults: nothing of them exists when they are off (the ideal fast path)
+        dist = config.disturbances
+        self.disturbances = dist.make_state() if dist.enabled else None  # type: ignore[union-attr]
+        mm = config.model_mismatch
+        self._mismatch = mm if mm.enabled else None  # type: ignore[union-attr]
+        self.true_vehicles: np.ndarray | None = None
+        if self._mismatch is not None:
+            self.true_vehicles = np.empty((B, N), dtype=object)
+            for b in range(B):
+                self.true_vehicles[b] = list(vehicles)
+        self._faulty = config.faults_enabled
+        # A measurement with noise or a delivery with memory is made once per
+        # reset/step and kept; snapshot() returns the kept observation.
+        self._kept_obs = self.network is not None or dist.sensor_noise.enabled  # type: ignore
+        self._obs: np.ndarray | None = None
+        self._disconnected: np.ndarray | None = None
+        self._isolated: np.ndarray | None = None
 
         self.x = np.zeros((B, N, 6))
         self.rudder = np.zeros((B, N))
@@ -359,15 +429,27 @@ class FleetCore:
         ----------
         rng
             The env's generator; every random draw comes from it (may be None
-            only when the initial depths are fixed or given).
+            only when the initial depths are fixed or given and no fault is on).
         mask
-            Bool array (B,): the worlds to reset (for autoreset).
+            Bool array (B,): the worlds to reset (for autoreset).  The other
+            worlds keep their state, fault states included.
         depths
             Optional initial depths (n_reset, N) [m] overriding the config.
+
+        Draw order: initial depths, model mismatch, disturbances, network, then
+        the first measurement and delivery.
         """
         m = np.ones(self.n_worlds, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if m.shape != (self.n_worlds,):
             raise ValueError(f"mask: expected shape ({self.n_worlds},), got {m.shape}")
+        if self._faulty and not isinstance(rng, np.random.Generator):
+            raise TypeError(
+                "rng: the config has faults, which draw from the env's generator; expected a "
+                f"numpy.random.Generator, got {type(rng).__name__}"
+            )
+        if self._faulty and not self._initialised:
+            m = np.ones(self.n_worlds, dtype=bool)  # fault states exist for all worlds or none
+        every = bool(m.all())
         n = int(m.sum())
         if n:
             if depths is None:
@@ -380,14 +462,43 @@ class FleetCore:
                         f"depths: expected finite initial depths of shape ({self.n_vehicles},) "
                         f"or ({n}, {self.n_vehicles}), got {z0.shape}"
                     )
-            x0 = level_flight_state((n, self.n_vehicles), self._speed0, z0)
+            speed = self._speed0
+            if self._mismatch is not None:
+                assert rng is not None and self.true_vehicles is not None
+                drawn = self._draw_plants(rng, n)
+                self.true_vehicles[m] = drawn
+                self.plant = coefficients(self.true_vehicles)
+                if self.config.initial_speed is None:  # each plant's own cruise speed
+                    speed = np.vectorize(lambda v: v.cruise_speed, otypes=[float])(drawn)
+            x0 = level_flight_state((n, self.n_vehicles), speed, z0)
             x0[..., X] = self._x0_along
             self.x[m] = x0
             self.rudder[m] = 0.0
             self.message[m] = 0.0
             self.steps[m] = 0
+            if self.disturbances is not None:
+                assert rng is not None
+                self.disturbances.reset(rng, (self.n_worlds, self.n_vehicles),
+                                        None if every else m)
+            if self.network is not None:
+                assert rng is not None
+                self.network.reset(rng, None if every else m)
         self._initialised = True
+        if self._kept_obs and n:
+            with np.errstate(over="ignore", invalid="ignore"):
+                self._observe(None if every else m)
         return self.snapshot()
+
+    def _draw_plants(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """True vehicles for ``n`` worlds, object array (n, N), drawn by the model mismatch."""
+        assert self._mismatch is not None
+        vs = self.vehicles
+        if len(set(vs)) == 1:
+            return self._mismatch.sample(vs[0], rng, (n, self.n_vehicles))
+        out = np.empty((n, self.n_vehicles), dtype=object)
+        for j, v in enumerate(vs):  # a heterogeneous fleet: around each vehicle's own model
+            out[:, j] = self._mismatch.sample(v, rng, (n,))
+        return out
 
     # ------------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> StepResult:
@@ -416,10 +527,15 @@ class FleetCore:
         # one t serves worlds whose clocks differ.  A world that diverged is
         # terminated below; its overflow warnings are not news.
         with np.errstate(over="ignore", invalid="ignore"):
-            self.x, self.rudder = plant_step(
-                self.x, self.rudder, command, self.plant, self.dt, self.substeps
-            )
+            if self._faulty:
+                self.x, self.rudder = self._disturbed_plant_step(command)
+            else:
+                self.x, self.rudder = plant_step(
+                    self.x, self.rudder, command, self.plant, self.dt, self.substeps
+                )
             self.steps += 1
+            if self._kept_obs:
+                self._observe(None)
             snap = self._snapshot()
             reason = self._termination_reason()
             terminated = reason != 0
@@ -429,7 +545,50 @@ class FleetCore:
             obs=snap.obs, z_tilde=snap.z_tilde, pitch_error=snap.pitch_error, t=snap.t,
             desired_depth=snap.desired_depth, reward=reward, individual=individual, terms=terms,
             terminated=terminated, truncated=truncated, reason=reason,
+            disconnected=snap.disconnected, isolated=snap.isolated,
         )
+
+    def _disturbed_plant_step(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plant step with actuator delay, external forces and current (held over it)."""
+        ext = cur = None
+        d = self.disturbances
+        if d is not None:
+            spec = self.config.disturbances
+            if spec.has_external:  # type: ignore[union-attr]
+                ext = d.external(self.t[:, None], self.x)
+            if spec.current.enabled:  # type: ignore[union-attr]
+                cur = d.current_at(self.x)
+            command = d.actuator(command)
+        return plant_step(self.x, self.rudder, command, self.plant, self.dt, self.substeps,
+                          external=ext, current=cur)
+
+    def _observe(self, mask: np.ndarray | None) -> None:
+        """Measure and deliver now; keep the observation and the network status.
+
+        ``mask`` (B,) bool: only these worlds are new (a masked reset); the others
+        keep their kept observation and their network state is not advanced.
+        """
+        x = self.x
+        xm = self.disturbances.measure(x) if self.disturbances is not None else x
+        zd, zd_rate = self.desired()
+        args = (xm[..., Z], depth_rate(xm), xm[..., THETA], xm[..., Q], self.message, zd, zd_rate)
+        net = self.network
+        if net is None:
+            inbox = self.slots.deliver(*args)
+            connected = self.leader_connected
+        else:
+            inbox = (net.deliver(self.t, *args) if mask is None
+                     else _deliver_some(net, mask, self.t, args))
+            connected = (inbox.leader_weight > 0.0).astype(float)
+            status = net.status()
+            self._disconnected, self._isolated = status["disconnected"], status["isolated"]
+        obs = self._encode(xm, inbox, connected)
+        if mask is None or self._obs is None:
+            self._obs = obs
+        else:
+            kept = self._obs.copy()  # a returned snapshot may hold the old array
+            kept[mask] = obs[mask]
+            self._obs = kept
 
     # ------------------------------------------------------------- internals
     def desired(self) -> tuple[np.ndarray, np.ndarray]:
@@ -438,23 +597,49 @@ class FleetCore:
         return self._zd[k], self._zd_rate[k]
 
     def snapshot(self) -> Snapshot:
-        """Observations and coordinated errors of the current state (no side effects)."""
+        """Observations and coordinated errors of the current state (no side effects).
+
+        With sensor noise or communication faults the observation is the one
+        made at the last reset/step (measuring again would draw new noise and
+        advance the network); without, it is computed from the current state.
+        """
         with np.errstate(over="ignore", invalid="ignore"):
-            return self._snapshot()
+            snap = self._snapshot()
+        if self._kept_obs:
+            snap.obs = snap.obs.copy()
+        return snap
 
     def _snapshot(self) -> Snapshot:
         x = self.x
         zd, zd_rate = self.desired()
-        z, th, q = x[..., Z], x[..., THETA], x[..., Q]
-        inbox = self.slots.deliver(z, depth_rate(x), th, q, self.message, zd, zd_rate)
+        z, th = x[..., Z], x[..., THETA]
+        disconnected = isolated = None
+        if self._kept_obs:
+            obs = self._obs
+            if self.network is not None:
+                disconnected, isolated = self._disconnected, self._isolated
+        else:
+            inbox = self.slots.deliver(z, depth_rate(x), th, x[..., Q], self.message, zd, zd_rate)
+            obs = self._encode(x, inbox, self.leader_connected)
+        # Coordinated errors of the true states, eq. (15) and e = L theta (leader
+        # depth z_d, leader pitch 0), through the graph's own neighbour average.
+        zero = np.zeros((self.n_worlds, 1))
+        z_ref = self.graph.neighbour_average(np.concatenate([zd[:, None], z], axis=-1))
+        th_ref = self.graph.neighbour_average(np.concatenate([zero, th], axis=-1))
+        z_tilde, e = z - z_ref, th - th_ref
+        return Snapshot(obs=obs, z_tilde=z_tilde, pitch_error=e, t=self.t, desired_depth=zd,
+                        disconnected=disconnected, isolated=isolated)
+
+    def _encode(self, x: np.ndarray, inbox: Inbox, connected: np.ndarray) -> np.ndarray:
+        """Observations (B, N, obs_dim) from the (measured) states x and the inbox."""
         L = self.layout
         obs = np.empty((self.n_worlds, self.n_vehicles, L.obs_dim))
-        obs[..., L.DEPTH] = z
-        obs[..., L.PITCH] = th
-        obs[..., L.PITCH_RATE] = q
+        obs[..., L.DEPTH] = x[..., Z]
+        obs[..., L.PITCH] = x[..., THETA]
+        obs[..., L.PITCH_RATE] = x[..., Q]
         obs[..., L.HEAVE] = x[..., W]
         obs[..., L.SURGE] = x[..., U]
-        obs[..., L.LEADER_CONNECTED] = self.leader_connected
+        obs[..., L.LEADER_CONNECTED] = connected
         obs[..., L.LEADER_WEIGHT] = inbox.leader_weight
         obs[..., L.DESIRED_DEPTH] = inbox.leader_depth
         obs[..., L.DESIRED_DEPTH_RATE] = inbox.leader_depth_rate
@@ -471,13 +656,7 @@ class FleetCore:
         if not np.isfinite(obs).all():
             # only in a world that diverged (it terminates): keep obs in the space
             np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-        # Coordinated errors of the true states, eq. (15) and e = L theta (leader
-        # depth z_d, leader pitch 0), through the graph's own neighbour average.
-        zero = np.zeros((self.n_worlds, 1))
-        z_ref = self.graph.neighbour_average(np.concatenate([zd[:, None], z], axis=-1))
-        th_ref = self.graph.neighbour_average(np.concatenate([zero, th], axis=-1))
-        z_tilde, e = z - z_ref, th - th_ref
-        return Snapshot(obs=obs, z_tilde=z_tilde, pitch_error=e, t=self.t, desired_depth=zd)
+        return obs
 
     def _termination_reason(self) -> np.ndarray:
         x = self.x
@@ -537,7 +716,10 @@ def agent_infos(snap: Snapshot, world: int = 0) -> list[dict]:
     Keys: ``t`` [s], ``z_tilde`` [m], ``pitch_error`` [rad], ``reward_terms``
     (signed weighted terms, see :data:`~.config.REWARD_TERMS`; zeros after a
     reset) and ``termination_reason`` (None or a name of
-    :data:`TERMINATION_REASONS`).
+    :data:`TERMINATION_REASONS`); with communication faults configured also
+    ``disconnected`` (no path from v0 over the working links) and ``isolated``
+    (no usable input: the vehicle holds its last inbox, see
+    :mod:`auv_coord_env.faults.network`), both bool.
     """
     t = float(snap.t[world])
     z_tilde = snap.z_tilde[world].tolist()
@@ -549,7 +731,7 @@ def agent_infos(snap: Snapshot, world: int = 0) -> list[dict]:
     else:
         columns = [[0.0] * n for _ in REWARD_TERMS]
         reason = None
-    return [
+    infos: list[dict[str, Any]] = [
         {
             "t": t,
             "z_tilde": z_tilde[i],
@@ -559,3 +741,55 @@ def agent_infos(snap: Snapshot, world: int = 0) -> list[dict]:
         }
         for i in range(n)
     ]
+    if snap.disconnected is not None and snap.isolated is not None:
+        disc, iso = snap.disconnected[world].tolist(), snap.isolated[world].tolist()
+        for i, info in enumerate(infos):
+            info["disconnected"] = disc[i]
+            info["isolated"] = iso[i]
+    return infos
+
+
+# ------------------------------------------------------------- masked delivery
+def _deliver_some(net: Network, mask: np.ndarray, t: np.ndarray, args: tuple) -> Inbox:
+    """``net.deliver`` that advances only the worlds in ``mask`` (B,).
+
+    A masked reset (an autoreset of some worlds) needs the reset worlds' first
+    delivery, but ``Network.deliver`` advances every world, and the others have
+    had this step's delivery already.  So every per-world array of the network
+    (leading axis B: counters, link and loss states, buffers, holds) of the
+    other worlds is saved before and put back after.  The random stream still
+    advances for all worlds (draws have fixed shapes), which keeps it seeded.
+    A stopgap until ``Network.deliver`` takes a mask itself.
+    """
+    saved = _world_arrays(net, mask.shape[0])
+    inbox = net.deliver(t, *args)
+    keep = ~mask
+    for path, old in saved.items():
+        holder: Any = net
+        for key in path[:-1]:
+            holder = holder[key] if isinstance(holder, dict) else getattr(holder, key)
+        key = path[-1]
+        cur = holder[key] if isinstance(holder, dict) else getattr(holder, key)
+        if cur.shape != old.shape:
+            raise RuntimeError(f"Network.{'.'.join(map(str, path))} changed shape in deliver()")
+        new = np.where(keep.reshape((-1,) + (1,) * (old.ndim - 1)), old, cur)
+        if isinstance(holder, dict):
+            holder[key] = new
+        else:
+            setattr(holder, key, new)
+    return inbox
+
+
+def _world_arrays(obj: Any, b: int, path: tuple = ()) -> dict[tuple, np.ndarray]:
+    """Copies of the arrays with leading axis ``b`` in ``obj`` and its network-internal parts."""
+    out: dict[tuple, np.ndarray] = {}
+    items = obj.items() if isinstance(obj, dict) else vars(obj).items()
+    for key, value in items:
+        if isinstance(value, np.ndarray):
+            if value.ndim and value.shape[0] == b:
+                out[path + (key,)] = value.copy()
+        elif isinstance(value, dict) or (
+            type(value).__module__ == Network.__module__ and hasattr(value, "__dict__")
+        ):
+            out.update(_world_arrays(value, b, path + (key,)))
+    return out
