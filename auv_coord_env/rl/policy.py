@@ -1,0 +1,163 @@
+"""A trained SB3 policy as a plain, deterministic controller of observations.
+
+:meth:`LearnedPolicy.load` reads a run directory written by
+:func:`auv_coord_env.rl.train` (``model.zip``, ``vecnormalize.pkl`` if the run
+normalised observations, ``config.yaml``) or a model zip (a checkpoint: its
+VecNormalize statistics are found beside it by SB3's checkpoint naming).
+torch and stable-baselines3 are imported inside :meth:`LearnedPolicy.load` only.
+
+Two call styles, both deterministic (the mean action; SAC: the squashed mean):
+
+* ``policy(obs)``: ``obs`` of shape (..., obs_dim) -> actions (..., act_dim),
+  float64, within the action space (batched; e.g. (B, N, obs_dim)).
+* ``policy.act(observations)``: the PettingZoo parallel API, ``{agent: obs}`` ->
+  ``{agent: action}`` (parameter sharing: the same network for every agent, each
+  on its own observation).
+"""
+
+from __future__ import annotations
+
+import pickle
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import ALGOS, TrainConfig, yaml_load
+
+__all__ = ["LearnedPolicy", "find_run_files"]
+
+MODEL_FILE = "model.zip"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+CONFIG_FILE = "config.yaml"
+RUN_FILE = "run.yaml"
+_CHECKPOINT = re.compile(r"^(?P<prefix>.*)_(?P<steps>\d+)_steps\.zip$")
+
+
+def find_run_files(path: str | Path) -> tuple[Path, Path | None, Path | None]:
+    """(model zip, VecNormalize pickle or None, config.yaml or None) of a run dir or zip.
+
+    A checkpoint ``<dir>/<prefix>_<N>_steps.zip`` has its statistics in
+    ``<dir>/<prefix>_vecnormalize_<N>_steps.pkl`` (SB3's ``CheckpointCallback``) and
+    its config in ``<dir>/../config.yaml`` (the run directory).
+    """
+    p = Path(path)
+    if p.is_dir():
+        model = p / MODEL_FILE
+        if not model.is_file():
+            raise FileNotFoundError(f"{str(p)!r}: a run directory must contain {MODEL_FILE}")
+        stats = p / VECNORMALIZE_FILE
+        config = p / CONFIG_FILE
+    elif p.is_file():
+        model = p
+        m = _CHECKPOINT.match(p.name)
+        if m:
+            stats = p.with_name(f"{m['prefix']}_vecnormalize_{m['steps']}_steps.pkl")
+        else:
+            stats = p.with_name(VECNORMALIZE_FILE)
+        config = p.with_name(CONFIG_FILE)
+        if not config.is_file():
+            config = p.parent.parent / CONFIG_FILE
+    else:
+        raise FileNotFoundError(f"no such run directory or model file: {str(p)!r}")
+    return model, (stats if stats.is_file() else None), (config if config.is_file() else None)
+
+
+class LearnedPolicy:
+    """A trained model with its observation normalisation, acting deterministically.
+
+    Build it with :meth:`load`.  Attributes: ``obs_dim``, ``act_dim``,
+    ``observation_space``, ``action_space`` (those the model was trained on),
+    ``config`` (the run's :class:`~.config.TrainConfig`, or None), ``path``.
+    """
+
+    def __init__(self, model: Any, obs_rms: Any | None = None, *, clip_obs: float = 10.0,
+                 epsilon: float = 1e-8, config: TrainConfig | None = None,
+                 path: Path | None = None) -> None:
+        self.model = model
+        self.config = config
+        self.path = path
+        self.observation_space = model.observation_space
+        self.action_space = model.action_space
+        self.obs_dim = int(np.prod(self.observation_space.shape))
+        self.act_dim = int(np.prod(self.action_space.shape))
+        if obs_rms is None:
+            self._mean = self._scale = None
+        else:
+            self._mean = np.asarray(obs_rms.mean, dtype=np.float64)
+            self._scale = 1.0 / np.sqrt(np.asarray(obs_rms.var, dtype=np.float64) + epsilon)
+        self._clip = float(clip_obs)
+        self._low = np.asarray(self.action_space.low, dtype=np.float64)
+        self._high = np.asarray(self.action_space.high, dtype=np.float64)
+
+    @classmethod
+    def load(cls, path: str | Path, *, device: str = "cpu") -> LearnedPolicy:
+        """Load a run directory (``model.zip`` + ``vecnormalize.pkl``) or a model zip."""
+        model_path, stats_path, config_path = find_run_files(path)
+        config = None
+        if config_path is not None:
+            with config_path.open() as fh:
+                config = TrainConfig.from_dict(yaml_load(fh))
+        import stable_baselines3
+
+        names = [ALGOS[config.algo]] if config is not None else list(ALGOS.values())
+        model, errors = None, []
+        for name in names:
+            try:
+                model = getattr(stable_baselines3, name).load(str(model_path), device=device)
+                break
+            except (ValueError, KeyError, TypeError, AssertionError) as exc:
+                errors.append(f"{name}: {exc}")
+        if model is None:
+            raise ValueError(f"{str(model_path)!r}: not a loadable model ({'; '.join(errors)})")
+        obs_rms, clip, eps = None, 10.0, 1e-8
+        if stats_path is not None:
+            with stats_path.open("rb") as fh:
+                vn = pickle.load(fh)  # SB3 VecNormalize (its venv is not pickled)
+            if vn.norm_obs:
+                obs_rms, clip, eps = vn.obs_rms, vn.clip_obs, vn.epsilon
+        return cls(model, obs_rms, clip_obs=clip, epsilon=eps, config=config,
+                   path=Path(path))
+
+    # ------------------------------------------------------------------ api
+    def reset(self) -> None:
+        """Start of an episode (the policies here are memoryless: nothing to clear)."""
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """The observation as the network saw it in training (VecNormalize statistics)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        if self._mean is None:
+            return obs
+        return np.clip((obs - self._mean) * self._scale, -self._clip, self._clip)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic actions for observations of shape (..., obs_dim) -> (..., act_dim)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.ndim == 0 or obs.shape[-1] != self.obs_dim:
+            raise ValueError(
+                f"obs: expected shape (..., {self.obs_dim}), got {obs.shape}"
+            )
+        lead = obs.shape[:-1]
+        flat = self.normalize(obs.reshape(-1, self.obs_dim))
+        actions, _ = self.model.policy.predict(flat, deterministic=True)
+        actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1, self.act_dim),
+                          self._low, self._high)
+        return actions.reshape(lead + (self.act_dim,))
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """PettingZoo parallel API: one deterministic action per agent, each from its own
+        observation (one batched forward pass for all agents)."""
+        if not observations:
+            return {}
+        agents = list(observations)
+        actions = self(np.stack([np.asarray(observations[a], dtype=np.float64)
+                                 for a in agents]))
+        return {a: actions[i] for i, a in enumerate(agents)}
+
+    def __repr__(self) -> str:
+        algo = self.config.algo if self.config else type(self.model).__name__
+        env = self.config.env if self.config else "?"
+        return (f"LearnedPolicy({algo} on {env}, obs_dim={self.obs_dim}, act_dim={self.act_dim}, "
+                f"normalized={self._mean is not None}, path={str(self.path)!r})")

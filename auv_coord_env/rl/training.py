@@ -1,0 +1,377 @@
+"""Train PPO / SAC on the AUV-fleet envs with stable-baselines3.
+
+:func:`train` (also ``auv-coord train``) resolves the hyperparameters
+(:func:`~.config.resolve_config`), builds the vectorised env, trains, and writes::
+
+    OUT/
+      config.yaml                      the resolved TrainConfig (written first)
+      model.zip                        the final model
+      vecnormalize.pkl                 VecNormalize statistics (if normalize)
+      run.yaml                         seed, package versions, wall time, timesteps, command
+      eval.yaml                        paper-scenario metrics of the final model (auv_coord_v0)
+      checkpoints/model_<N>_steps.zip  periodic checkpoints, with
+      checkpoints/model_vecnormalize_<N>_steps.pkl and model_<N>_steps.yaml (seed, versions,
+                                       wall time so far, config)
+      tb/<ALGO>_1/                     TensorBoard logs
+
+Env ids: the Gymnasium ids (``DummyVecEnv`` of ``n_envs`` copies) or
+``auv_coord_v0``, the multi-agent env with one policy shared by all agents
+(:class:`~.vec_env.SharedPolicyVecEnv`: ``n_envs`` worlds x N agents).
+
+torch and stable-baselines3 are imported inside the functions.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .config import ALGOS, TrainConfig, resolve_config
+from .policy import (
+    _CHECKPOINT,
+    CONFIG_FILE,
+    MODEL_FILE,
+    RUN_FILE,
+    VECNORMALIZE_FILE,
+    find_run_files,
+)
+
+__all__ = ["TrainResult", "make_env", "package_versions", "train"]
+
+EVAL_FILE = "eval.yaml"
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+CHECKPOINT_DIR = "checkpoints"
+CHECKPOINT_PREFIX = "model"
+TENSORBOARD_DIR = "tb"
+_PACKAGES = ("numpy", "torch", "stable-baselines3", "gymnasium", "pettingzoo", "auv-coord-env")
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` wrote: the run directory, the model, timesteps, wall time [s]."""
+
+    out: Path
+    model_path: Path
+    num_timesteps: int
+    wall_time_s: float
+    config: TrainConfig
+    eval: dict[str, Any] | None = None
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of python and of the packages a trained model depends on."""
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _write_yaml(path: Path, data: Mapping[str, Any]) -> None:
+    with path.open("w") as fh:
+        yaml.safe_dump(dict(data), fh, sort_keys=False)
+
+
+def _progress_bar_default() -> bool:
+    """On when tqdm and rich are installed, stderr is a terminal and not under CI."""
+    if os.environ.get("CI", "").strip().lower() in ("1", "true", "yes"):
+        return False
+    if not sys.stderr.isatty():
+        return False
+    try:
+        import rich  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def make_env(cfg: TrainConfig, seed: int | None = None):
+    """The (un-normalised) SB3 VecEnv of ``cfg``: SharedPolicyVecEnv or DummyVecEnv+Monitor."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    if cfg.multi_agent:
+        from .vec_env import SharedPolicyVecEnv
+
+        venv = SharedPolicyVecEnv(cfg.n_envs, **cfg.env_kwargs)
+        if seed is not None:
+            venv.seed(seed)
+        return VecMonitor(venv)
+    import auv_coord_env  # noqa: F401  (registers the Gymnasium ids)
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(cfg.env, n_envs=cfg.n_envs, seed=seed, env_kwargs=dict(cfg.env_kwargs))
+
+
+def _replay_buffer_path(model_path: Path) -> Path:
+    """``<prefix>_replay_buffer_<N>_steps.pkl`` beside a checkpoint, else ``replay_buffer.pkl``."""
+    m = _CHECKPOINT.match(model_path.name)
+    if m:
+        return model_path.with_name(f"{m['prefix']}_replay_buffer_{m['steps']}_steps.pkl")
+    return model_path.with_name(REPLAY_BUFFER_FILE)
+
+
+def _checkpoint_callback(save_freq_steps: int, out: Path, meta: dict[str, Any],
+                         t_start: float, save_replay_buffer: bool, n_envs: int):
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    class _Checkpoint(CheckpointCallback):
+        """SB3's CheckpointCallback plus ``<prefix>_<N>_steps.yaml`` beside each save."""
+
+        def _on_step(self) -> bool:
+            saved = self.n_calls % self.save_freq == 0
+            result = super()._on_step()
+            if saved:
+                _write_yaml(Path(self._checkpoint_path(extension="yaml")), {
+                    **meta, "num_timesteps": int(self.num_timesteps),
+                    "wall_time_s": round(meta["wall_time_before_s"]
+                                         + time.perf_counter() - t_start, 3),
+                })
+            return result
+
+    return _Checkpoint(
+        save_freq=max(save_freq_steps // n_envs, 1), save_path=str(out / CHECKPOINT_DIR),
+        name_prefix=CHECKPOINT_PREFIX, save_replay_buffer=save_replay_buffer,
+        save_vecnormalize=True,
+    )
+
+
+def _paper_eval_callback(eval_freq: int, env_kwargs: Mapping[str, Any], n_envs: int):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from .evaluate import paper_metrics
+
+    class _PaperEval(BaseCallback):
+        """Every ``eval_freq`` steps: deterministic paper-scenario rollout, logged as
+        ``eval/depth_iae``, ``eval/max_abs_rudder_deg`` and ``eval/duration_s`` (the IAE
+        of an episode that terminated early covers only its ``duration``)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.every = max(eval_freq // n_envs, 1)
+            self.history: list[tuple[int, float]] = []
+
+        def _on_step(self) -> bool:
+            if self.n_calls % self.every == 0:
+                vn = self.model.get_vec_normalize_env()
+                policy = self.model.policy
+
+                def act(obs: Mapping[str, Any]) -> dict[str, Any]:
+                    import numpy as np
+
+                    names = list(obs)
+                    x = np.stack([obs[n] for n in names])
+                    if vn is not None:
+                        x = vn.normalize_obs(x)
+                    a, _ = policy.predict(x, deterministic=True)
+                    return {n: a[i] for i, n in enumerate(names)}
+
+                m = paper_metrics(act, env_kwargs=env_kwargs)
+                self.history.append((int(self.num_timesteps), m["depth_iae"]))
+                self.logger.record("eval/depth_iae", m["depth_iae"])
+                self.logger.record("eval/max_abs_rudder_deg", m["max_abs_rudder_deg"])
+                self.logger.record("eval/duration_s", m["duration"])
+                if self.verbose or self.model.verbose:
+                    print(f"eval @ {self.num_timesteps}: depth IAE {m['depth_iae']:.1f} m s over "
+                          f"{m['duration']:.2f} s (ended: {m['termination_reason']}), "
+                          f"max |rudder| {m['max_abs_rudder_deg']:.2f} deg", flush=True)
+            return True
+
+    return _PaperEval()
+
+
+def train(
+    algo: str,
+    env: str,
+    timesteps: int | None = None,
+    seed: int = 0,
+    out: str | Path = "runs/default",
+    *,
+    config: str | Path | Mapping[str, Any] | None = None,
+    resume: str | Path | None = None,
+    n_envs: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    hyperparams: Mapping[str, Any] | None = None,
+    checkpoint_freq: int | None = None,
+    eval_freq: int = 0,
+    eval_env_kwargs: Mapping[str, Any] | None = None,
+    final_eval: bool | None = None,
+    tensorboard: bool = True,
+    progress_bar: bool | None = None,
+    save_replay_buffer: bool = False,
+    overwrite: bool = False,
+    n_threads: int = 1,
+    device: str = "cpu",
+    verbose: int = 0,
+    command: Sequence[str] | None = None,
+) -> TrainResult:
+    """Train ``algo`` on ``env`` and save the model, its config and provenance in ``out``.
+
+    Parameters
+    ----------
+    algo
+        ``"ppo"`` or ``"sac"``.
+    env
+        A registered Gymnasium id or ``"auv_coord_v0"`` (multi-agent, parameter sharing).
+    timesteps
+        **Total** environment steps (over all sub-envs); default the config's
+        ``n_timesteps``.  With ``resume`` training continues from the checkpoint's
+        step count up to this total.
+    seed
+        Seeds SB3 (torch, the algorithm) and the env's generator.
+    out
+        The run directory (created).  An existing ``model.zip`` there is an error
+        unless ``overwrite`` or ``resume``.
+    config
+        Hyperparameter YAML (default ``configs/<algo>.yaml``) or a loaded mapping.
+    resume
+        A checkpoint zip or a run directory; its VecNormalize statistics (and the
+        replay buffer, if saved) are restored.  Pass the same env and config.
+    n_envs, env_kwargs, hyperparams
+        Overrides of the config section (see :func:`~.config.resolve_config`).
+    checkpoint_freq
+        Steps between checkpoints (default: a tenth of ``timesteps``, at least 10 000).
+    eval_freq
+        Steps between paper-scenario evaluations logged to TensorBoard (0: none;
+        ``auv_coord_v0`` only).
+    eval_env_kwargs
+        The evaluation scenario (default ``{"preset": "paper"}``).
+    final_eval
+        Evaluate the final model on that scenario into ``eval.yaml`` (default:
+        on for ``auv_coord_v0``).
+    progress_bar
+        None: on when tqdm and rich are installed, stderr is a TTY and CI is unset.
+    n_threads
+        ``torch.set_num_threads`` (1: these envs are small; leave the cores to the env).
+
+    Returns
+    -------
+    TrainResult
+    """
+    cfg = resolve_config(algo, env, config=config, timesteps=timesteps, n_envs=n_envs,
+                         env_kwargs=env_kwargs, hyperparams=hyperparams)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+    if eval_freq and not cfg.multi_agent:
+        raise ValueError(f"eval_freq: the paper evaluation needs env 'auv_coord_v0', got {env!r}")
+    final_eval = cfg.multi_agent if final_eval is None else bool(final_eval)
+    eval_kwargs = dict(eval_env_kwargs or {"preset": "paper"})
+    out = Path(out)
+    if (out / MODEL_FILE).exists() and not (overwrite or resume is not None):
+        raise FileExistsError(f"{str(out / MODEL_FILE)!r} exists; pass overwrite=True "
+                              "(--overwrite) or another out")
+    out.mkdir(parents=True, exist_ok=True)
+
+    import stable_baselines3
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(int(n_threads))
+    algo_cls = getattr(stable_baselines3, ALGOS[algo])
+    _write_yaml(out / CONFIG_FILE, cfg.to_dict())
+    versions = package_versions()
+
+    venv = make_env(cfg, seed)
+    resumed_from, wall_before, stats_path = None, 0.0, None
+    if resume is not None:
+        model_path, stats_path, _ = find_run_files(resume)
+        resumed_from = str(model_path)
+        meta = model_path.with_suffix(".yaml")
+        if not meta.is_file():
+            meta = model_path.parent / RUN_FILE
+        if meta.is_file():
+            with meta.open() as fh:
+                wall_before = float((yaml.safe_load(fh) or {}).get("wall_time_s", 0.0))
+    if cfg.normalize is not None:
+        if stats_path is not None:
+            venv = VecNormalize.load(str(stats_path), venv)
+            venv.training = True
+        else:
+            venv = VecNormalize(venv, **cfg.normalize)
+    elif stats_path is not None:
+        raise ValueError(f"resume: {str(stats_path)!r} holds VecNormalize statistics but the "
+                         "config has normalize off")
+
+    tb = str(out / TENSORBOARD_DIR) if tensorboard else None
+    if resume is not None:
+        model = algo_cls.load(resumed_from, env=venv, device=device, tensorboard_log=tb,
+                              verbose=verbose)
+        model.set_random_seed(seed)
+        buffer = _replay_buffer_path(Path(resumed_from))
+        if hasattr(model, "load_replay_buffer") and buffer.is_file():
+            model.load_replay_buffer(str(buffer))
+    else:
+        model = algo_cls(cfg.policy, venv, seed=seed, device=device, tensorboard_log=tb,
+                         verbose=verbose, **cfg.algo_kwargs())
+    if tb is None:
+        # without this SB3 creates an empty /tmp/SB3-<date> folder for its default logger
+        from stable_baselines3.common.logger import Logger, make_output_format
+
+        model.set_logger(Logger(None, [make_output_format("stdout", "")] if verbose else []))
+    start_steps = int(model.num_timesteps)
+    remaining = cfg.n_timesteps - start_steps
+    if remaining <= 0:
+        raise ValueError(f"timesteps: the checkpoint is at {start_steps} steps, already >= the "
+                         f"requested total {cfg.n_timesteps}")
+
+    meta = {
+        "algo": algo, "env": env, "seed": seed, "versions": versions,
+        "resumed_from": resumed_from, "wall_time_before_s": wall_before,
+        "config": cfg.to_dict(),
+    }
+    t0 = time.perf_counter()
+    freq = checkpoint_freq if checkpoint_freq is not None else max(cfg.n_timesteps // 10, 10_000)
+    callbacks = [_checkpoint_callback(int(freq), out, meta, t0, save_replay_buffer,
+                                      venv.num_envs)]
+    if eval_freq:
+        callbacks.append(_paper_eval_callback(int(eval_freq), eval_kwargs, venv.num_envs))
+    started = datetime.now(timezone.utc)
+    model.learn(
+        total_timesteps=remaining, callback=callbacks, tb_log_name=ALGOS[algo],
+        reset_num_timesteps=resume is None,
+        progress_bar=_progress_bar_default() if progress_bar is None else bool(progress_bar),
+    )
+    wall = time.perf_counter() - t0
+
+    model_path = out / MODEL_FILE
+    model.save(str(model_path))
+    if isinstance(venv, VecNormalize):
+        venv.save(str(out / VECNORMALIZE_FILE))
+    if save_replay_buffer and hasattr(model, "save_replay_buffer"):
+        model.save_replay_buffer(str(_replay_buffer_path(model_path)))
+    run = {
+        "algo": algo, "env": env, "seed": seed,
+        "num_timesteps": int(model.num_timesteps),
+        "timesteps_this_run": int(model.num_timesteps) - start_steps,
+        "wall_time_s": round(wall_before + wall, 3),
+        "wall_time_this_run_s": round(wall, 3),
+        "resumed_from": resumed_from,
+        "started_utc": started.isoformat(timespec="seconds"),
+        "n_threads": int(n_threads), "cpu_count": os.cpu_count(),
+        "versions": versions,
+        "command": list(command) if command is not None else None,
+    }
+    _write_yaml(out / RUN_FILE, run)
+    venv.close()
+
+    result_eval = None
+    if final_eval:
+        from .evaluate import paper_metrics
+        from .policy import LearnedPolicy
+
+        result_eval = paper_metrics(LearnedPolicy.load(out).act, env_kwargs=eval_kwargs)
+        _write_yaml(out / EVAL_FILE, {"env_kwargs": eval_kwargs, **result_eval})
+    return TrainResult(out=out, model_path=model_path, num_timesteps=int(model.num_timesteps),
+                       wall_time_s=round(wall_before + wall, 3), config=cfg, eval=result_eval)
