@@ -1,12 +1,21 @@
 # Two commands do all set-up on a fresh machine:
-#   make main   - the main job: paper reproduction (and the benchmark) into out/
+#   make main   - the main job: paper reproduction and the benchmark into out/
 #   make test   - the test suite (what CI runs via .ci/run)
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 OUT    ?= out
 
-.PHONY: main test test-slow reproduce lint clean
+# Benchmark (docs/benchmark.md) and robustness sweep (docs/robustness.md) settings.
+BENCH_POLICIES  ?= smc,asmc,smc-bl,asmc-bl,pid
+BENCH_SCENARIOS ?= paper,paper_uncertain
+BENCH_EPISODES  ?= 10
+ROB_POLICIES    ?= smc,asmc,smc-bl,asmc-bl,pid
+ROB_SCENARIOS   ?= paper
+ROB_EPISODES    ?= 10
+PPO_MODEL       ?= baselines/models/ppo_paper
+
+.PHONY: main test test-slow reproduce lint clean rl benchmark robustness
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,8 +23,41 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install -q -e ".[envs,test,fast]"
 	touch $@
 
+# The rl extra: the CPU build of torch first, so that stable-baselines3 finds it satisfied
+# (a plain torch requirement would pull the CUDA build).
+$(VENV)/.installed-rl: $(VENV)/.installed
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e ".[rl]"
+	touch $@
+
+rl: $(VENV)/.installed-rl
+
+# Policies of a run: $(1) plus ppo:$(PPO_MODEL) when the model and stable-baselines3 exist.
+define with_ppo
+POLICIES="$(1)"; \
+if [ ! -f "$(PPO_MODEL)/model.zip" ]; then \
+  echo "note: no shipped model at $(PPO_MODEL)/model.zip: scripted policies only"; \
+elif $(PY) -c "import stable_baselines3" 2>/dev/null; then \
+  POLICIES="$$POLICIES,ppo:$(PPO_MODEL)"; \
+else \
+  echo "note: stable-baselines3 is not installed (make rl): running without ppo:$(PPO_MODEL)"; \
+fi
+endef
+
 main: $(VENV)/.installed
+	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra (torch==2.13.0, stable-baselines3); the benchmark runs without the learned policy"
 	$(PY) -m auv_coord_env reproduce --out $(OUT)/reproduction
+	@$(MAKE) --no-print-directory benchmark
+
+benchmark: $(VENV)/.installed
+	@$(call with_ppo,$(BENCH_POLICIES)); \
+	set -x; $(PY) -m auv_coord_env benchmark --policies "$$POLICIES" \
+	  --scenarios $(BENCH_SCENARIOS) --episodes $(BENCH_EPISODES) --seed 0 --out $(OUT)/benchmark
+
+robustness: $(VENV)/.installed
+	@$(call with_ppo,$(ROB_POLICIES)); \
+	set -x; $(PY) -m auv_coord_env robustness --policies "$$POLICIES" \
+	  --scenarios $(ROB_SCENARIOS) --episodes $(ROB_EPISODES) --seed 0 --out $(OUT)/robustness
 
 reproduce: main
 

@@ -35,7 +35,231 @@ def build_parser() -> argparse.ArgumentParser:
                      help="control step in seconds (default 0.05; the boundary-layer variant "
                      "uses phi = k * dt)")
     rep.add_argument("--quiet", action="store_true", help="do not print the table")
+    _add_train_parser(sub)
+    _add_simulate_parser(sub)
+    _add_benchmark_parsers(sub)
     return parser
+
+
+def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
+    from .scenario import CONTROLLERS  # plain python: no gymnasium
+
+    sim = sub.add_parser(
+        "simulate",
+        help="run a scenario file with a scripted controller and write figures 4-9",
+        description="Run a scenario file (YAML/JSON, docs/scenarios.md; or the name of a "
+        "shipped one in configs/scenarios/) with a scripted policy from baselines, acting on "
+        "the env's observations, faults included. Writes fig4..fig9 PNGs and metrics.json "
+        "as `reproduce` does.",
+    )
+    sim.add_argument("--scenario", required=True, metavar="FILE",
+                     help="scenario file, or a shipped scenario's name (e.g. chain5_faults)")
+    sim.add_argument("--controller", required=True, choices=list(CONTROLLERS),
+                     help="scripted policy")
+    sim.add_argument("--out", required=True, help="output directory")
+    sim.add_argument("--seed", type=_nonnegative_int, default=None,
+                     help="episode seed (default: the file's seed, else 0)")
+    sim.add_argument("--duration", type=_positive_float, default=None,
+                     help="override the scenario's episode duration in seconds")
+    sim.add_argument("--quiet", action="store_true", help="do not print the table")
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .scenario import simulate_scenario
+
+    simulate_scenario(args.scenario, args.controller, args.out, seed=args.seed,
+                      duration=args.duration, quiet=args.quiet)
+    return 0
+
+
+def _timesteps(text: str) -> int:
+    value = float(text)  # accepts 1e6
+    if not value.is_integer() or value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return int(value)
+
+
+def _nonnegative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _add_train_parser(sub: argparse._SubParsersAction) -> None:
+    from .rl.config import ALGOS, ENV_IDS  # plain python: no torch
+
+    tr = sub.add_parser(
+        "train",
+        help="train PPO/SAC (stable-baselines3) on a Gymnasium id or the multi-agent env",
+        description="Train a policy with stable-baselines3 (pip install -e '.[rl]'). "
+        "Hyperparameters come from configs/<algo>.yaml (section = the env id); the run "
+        "directory gets model.zip, vecnormalize.pkl, config.yaml, run.yaml (seed, versions, "
+        "wall time), checkpoints/ and tb/ (TensorBoard). See docs/training.md.",
+    )
+    tr.add_argument("--algo", required=True, choices=sorted(ALGOS), help="algorithm")
+    tr.add_argument("--env", required=True, choices=list(ENV_IDS), metavar="ENV",
+                    help=f"env id: one of {', '.join(ENV_IDS)} (auv_coord_v0: the PettingZoo "
+                    "env, one policy shared by all agents)")
+    tr.add_argument("--timesteps", type=_timesteps, default=None,
+                    help="total environment steps, summed over sub-envs (default: the "
+                    "config's n_timesteps; with --resume, the total to reach)")
+    tr.add_argument("--seed", type=_nonnegative_int, default=0, help="random seed (default 0)")
+    tr.add_argument("--out", required=True, help="run directory, e.g. runs/NAME")
+    tr.add_argument("--config", default=None, metavar="FILE",
+                    help="hyperparameter YAML keyed by env id (default configs/<algo>.yaml)")
+    tr.add_argument("--resume", default=None, metavar="CHECKPOINT",
+                    help="checkpoint zip (or run directory) to continue from; its "
+                    "VecNormalize statistics are restored and the step count continues")
+    tr.add_argument("--n-envs", type=_timesteps, default=None, metavar="B",
+                    help="parallel envs (auv_coord_v0: worlds, each of N agents)")
+    tr.add_argument("--env-config", default=None, metavar="FILE",
+                    help="YAML mapping of env config keys (e.g. {preset: chain5}); "
+                    "applied over the config's env_kwargs")
+    tr.add_argument("--env-kwargs", nargs="+", default=None, metavar="KEY=VALUE",
+                    help="env config keys, values in YAML (e.g. initial_depth_range=[5,30]); "
+                    "applied last")
+    tr.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
+                    help="override config-section keys (e.g. learning_rate=1e-4 gamma=0.998)")
+    tr.add_argument("--checkpoint-freq", type=_timesteps, default=None, metavar="STEPS",
+                    help="steps between checkpoints (default: a tenth of the run)")
+    tr.add_argument("--eval-freq", type=_nonnegative_int, default=0, metavar="STEPS",
+                    help="steps between paper-scenario evaluations logged to TensorBoard "
+                    "(auv_coord_v0 only; default 0 = off)")
+    tr.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
+    bar = tr.add_mutually_exclusive_group()
+    bar.add_argument("--progress-bar", dest="progress_bar", action="store_true", default=None,
+                     help="force the progress bar (default: on for a terminal, off under CI)")
+    bar.add_argument("--no-progress-bar", dest="progress_bar", action="store_false")
+    tr.add_argument("--overwrite", action="store_true", help="replace an existing model in --out")
+    tr.add_argument("--threads", type=_timesteps, default=1,
+                    help="torch threads (default 1)")
+    tr.add_argument("--verbose", type=_nonnegative_int, default=0, help="SB3 verbosity (0-2)")
+
+
+def _train(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    from .rl.config import load_config_file, merge_env_kwargs, parse_key_values
+    from .rl.training import train
+
+    env_kwargs: dict = {}
+    if args.env_config is not None:
+        env_kwargs = load_config_file(args.env_config)
+    env_kwargs = merge_env_kwargs(env_kwargs, parse_key_values(args.env_kwargs, "--env-kwargs"))
+    result = train(
+        args.algo, args.env, args.timesteps, args.seed, args.out,
+        config=args.config, resume=args.resume, n_envs=args.n_envs,
+        env_kwargs=env_kwargs, hyperparams=parse_key_values(args.hyperparams, "--hyperparams"),
+        checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
+        tensorboard=not args.no_tensorboard, progress_bar=args.progress_bar,
+        overwrite=args.overwrite, n_threads=args.threads, verbose=args.verbose,
+        command=["auv-coord", *(sys.argv[1:] if argv is None else argv)],
+    )
+    line = (f"{args.algo} on {args.env}: {result.num_timesteps} steps in "
+            f"{result.wall_time_s:.1f} s -> {result.model_path}")
+    if result.eval is not None:
+        line += (f"; paper depth IAE {result.eval['depth_iae']:.1f} m s, max |rudder| "
+                 f"{result.eval['max_abs_rudder_deg']:.2f} deg")
+    print(line)
+    return 0
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--policies", default="smc,asmc,smc-bl,asmc-bl,pid",
+                        help="comma-separated: smc, asmc (paper gains, sgn), smc-bl, asmc-bl "
+                        "(boundary layer phi = k dt), pid, ppo:PATH, sac:PATH (a trained run "
+                        "directory or model zip) (default: the five scripted ones)")
+    common.add_argument("--scenarios", default="paper",
+                        help="comma-separated: paper (initial depths in [5, 15] m), paper_fixed "
+                        "(10/12/8 m), paper_uncertain, an env preset (chain5, single), a "
+                        "shipped scenario name or a scenario file (default paper)")
+    common.add_argument("--episodes", type=_timesteps, default=10, metavar="K",
+                        help="episodes per scenario (and condition) (default 10)")
+    common.add_argument("--seed", type=_nonnegative_int, default=0, metavar="S",
+                        help="master seed; episode e of scenario s has seed f(S, s, e) "
+                        "(default 0)")
+    common.add_argument("--out", required=True, help="output directory")
+    common.add_argument("--duration", type=_positive_float, default=None,
+                        help="episode length in seconds for every scenario (default: each "
+                        "scenario's, 300 s for the paper)")
+    common.add_argument("--no-batch", action="store_true",
+                        help="one world per episode (each exactly parallel_env(...)"
+                        ".reset(seed=seed)) instead of K worlds at once")
+    common.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    bm = sub.add_parser(
+        "benchmark", parents=[common],
+        help="every policy on the same seeded episodes of every scenario: results.csv, "
+        "summary.md, figures",
+        description="Fly every policy on the same K seeded episodes of every scenario and write "
+        "results.csv (one row per policy, scenario and episode), summary.md / summary.json "
+        "(mean and 95 percent Student-t interval per metric), depth_<scenario>.png and "
+        "bar_<metric>.png. See docs/benchmark.md.",
+    )
+    bm.add_argument("--plot-episodes", type=_nonnegative_int, default=1, metavar="E",
+                    help="episodes drawn in the depth figures (default 1)")
+    rb = sub.add_parser(
+        "robustness", parents=[common],
+        help="sweep packet loss, delay and switching topologies: robustness.csv, robustness.md, "
+        "figures",
+        description="Fly every policy under communication faults (follower links; the leader "
+        "link stays ideal): packet loss, delay, Markov link failures and a topology schedule, K "
+        "episodes per level with the same initial depths at every level. Writes "
+        "robustness.csv, robustness_summary.csv, robustness.md and robustness_<sweep>_"
+        "<scenario>.png (depth IAE and success rate). See docs/robustness.md.",
+    )
+    rb.add_argument("--loss", type=_float_list, default=None, metavar="P,P,...",
+                    help="packet-loss probabilities (default 0,0.1,0.2,0.3,0.4,0.5)")
+    rb.add_argument("--delay", type=_float_list, default=None, metavar="S,S,...",
+                    help="delays in seconds, rounded to control steps (default 0,0.5,1,1.5,2)")
+    rb.add_argument("--availability", type=_float_list, default=None, metavar="A,A,...",
+                    help="long-run link availability of the Markov link failures, mean outage "
+                    "2 s (default 1,0.9,0.7,0.5)")
+    rb.add_argument("--no-schedule", action="store_true",
+                    help="leave out the deterministic topology schedule")
+
+
+def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    import shlex
+
+    from .experiments.benchmark import format_summary, run_benchmark
+
+    command = shlex.join(["auv-coord", *(sys.argv[1:] if argv is None else argv)])
+    log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
+    try:
+        if args.command == "benchmark":
+            result = run_benchmark(
+                args.policies, args.scenarios, args.episodes, args.seed, args.out,
+                duration=args.duration, batch=not args.no_batch,
+                plot_episodes=args.plot_episodes, progress=log, command=command,
+            )
+            text = format_summary(result)
+        else:
+            from .experiments import robustness as rb
+
+            result = rb.run_robustness(
+                args.policies, args.scenarios, args.episodes, args.seed, args.out,
+                duration=args.duration, batch=not args.no_batch, progress=log, command=command,
+                loss_levels=rb.LOSS_LEVELS if args.loss is None else args.loss,
+                delay_levels_s=rb.DELAY_LEVELS_S if args.delay is None else args.delay,
+                availability=rb.LINK_AVAILABILITY if args.availability is None
+                else args.availability,
+                schedule=not args.no_schedule,
+            )
+            text = rb.format_robustness(result)
+    except (ValueError, TypeError, FileNotFoundError, ImportError) as exc:
+        print(f"auv-coord {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print(text)
+        print(f"wrote {len(result.files)} files to {args.out}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -45,6 +269,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         reproduce(args.out, duration=args.duration, dt=args.dt, quiet=args.quiet)
         return 0
+    if args.command == "train":
+        return _train(args, argv)
+    if args.command == "simulate":
+        return _simulate(args)
+    if args.command in ("benchmark", "robustness"):
+        return _benchmark(args, argv)
     raise AssertionError(f"unhandled command {args.command}")  # argparse guarantees
 
 

@@ -1,0 +1,958 @@
+"""Benchmark: every policy on the same seeded episodes of every scenario (``docs/benchmark.md``).
+
+``run_benchmark(policies, scenarios, episodes=K, seed=S, out=DIR)`` (also
+``auv-coord benchmark``) flies each policy on K episodes of each scenario and
+writes ``DIR/results.csv`` (one row per policy, scenario and episode),
+``DIR/summary.md`` / ``DIR/summary.json`` (mean and 95 % Student-t interval of
+every metric per policy and scenario), ``DIR/depth_<scenario>.png`` (depth
+trajectories of the first episode(s), one panel per policy) and
+``DIR/bar_<metric>.png`` (one bar chart per metric, with the intervals).
+
+Policies (:data:`SCRIPTED_POLICIES`, or a learned one):
+
+=============  ====================================================================
+``smc``        the paper's SMC, eqs. (15)-(37), paper gains, ``sgn`` switching
+``asmc``       the paper's adaptive SMC, eqs. (64)-(65), paper gains, ``sgn``
+``smc-bl``     SMC with the boundary layer ``phi = k dt`` (``docs/reproduction.md``)
+``asmc-bl``    adaptive SMC with the boundary layer ``phi = k dt``
+``pid``        the tuned cascaded PID (``docs/baselines.md``)
+``ppo:PATH``   a trained run directory or model zip (:class:`~auv_coord_env.rl.policy.LearnedPolicy`)
+``sac:PATH``   the same for SAC
+=============  ====================================================================
+
+Scenarios (:func:`resolve_scenario`): the built-ins of :data:`BUILTIN_SCENARIOS`
+(``paper``: the Section 5 graph, vehicle and desired depth with initial depths
+drawn from [5, 15] m; ``paper_fixed``: the paper's 10 / 12 / 8 m;
+``paper_uncertain``: ``paper`` on the reproduction's uncertain plant), any
+other env preset (``chain5``, ``single``), a shipped scenario name
+(``configs/scenarios/``) or a path to a scenario file.
+
+Seeding (common random numbers): episode e of scenario s has the seed
+:func:`episode_seed` ``(S, s, e)``; its initial depths are drawn from
+``default_rng(seed)`` exactly as ``parallel_env(<scenario>).reset(seed=seed)``
+draws them, and every policy sees the same ones.  In the batched run (default)
+the K episodes fly as the K worlds of one :class:`~auv_coord_env.envs.core.FleetCore`
+and the fault / noise draws of all K come from one generator seeded by
+:func:`batch_seed` ``(S, s)``, the same for every policy (their draws do not
+depend on the actions).  ``batch=False`` runs one world per episode with
+everything drawn from ``default_rng(seed)``, i.e. exactly the env episode.
+Without faults both modes give the same episodes.
+
+Nothing here imports gymnasium or pettingzoo; torch and stable-baselines3 are
+imported only for a learned policy.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import re
+import zlib
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import metrics
+from ..dynamics.plant import THETA, Z
+from ..dynamics.vehicle import PAPER_AUV, Vehicle
+from ..envs.config import PRESETS, EnvConfig
+from ..envs.core import TERMINATION_REASONS, FleetCore
+
+__all__ = [
+    "BUILTIN_SCENARIOS",
+    "CSV_COLUMNS",
+    "LEARNED_PREFIXES",
+    "METRICS",
+    "SCRIPTED_POLICIES",
+    "BenchmarkResult",
+    "BenchmarkScenario",
+    "EpisodeLog",
+    "Metric",
+    "batch_seed",
+    "episode_metrics",
+    "episode_seed",
+    "format_summary",
+    "read_results",
+    "resolve_policy",
+    "resolve_scenario",
+    "run_benchmark",
+    "run_episodes",
+    "summarize",
+    "write_results",
+]
+
+#: Names of the scripted policies.
+SCRIPTED_POLICIES: tuple[str, ...] = ("smc", "asmc", "smc-bl", "asmc-bl", "pid")
+
+#: Prefixes of learned policies, ``<prefix>:PATH``.
+LEARNED_PREFIXES: tuple[str, ...] = ("ppo", "sac")
+
+#: Initial-depth range [m] of the ``paper`` benchmark scenario (the paper's 10 / 12 / 8 m
+#: lie inside it).
+PAPER_DEPTH_RANGE: tuple[float, float] = (5.0, 15.0)
+
+#: Benchmark scenarios defined here (beyond the env presets), with their description.
+BUILTIN_SCENARIOS: dict[str, str] = {
+    "paper": "Section 5 (Figure 1 graph, Table 1 vehicle, z_d = 20 m), initial depths "
+             "uniform in [5, 15] m per vehicle and episode",
+    "paper_fixed": "Section 5 with the paper's initial depths 10 / 12 / 8 m (every episode the "
+                   "same)",
+    "paper_uncertain": "'paper' on the reproduction's uncertain plant (M_uw x1.2, M_uq x0.8, "
+                       "M_uud x0.8, x_G = +1 cm); the autopilots keep the nominal Table 1 model",
+}
+
+#: Default settling / success band [m].
+SETTLE_BAND = 0.2
+
+
+# ------------------------------------------------------------------ metrics
+@dataclass(frozen=True)
+class Metric:
+    """One column of ``results.csv`` that the summary aggregates."""
+
+    column: str
+    label: str  # short header
+    unit: str
+    description: str
+    fmt: str = "{:.3g}"
+
+
+#: The summarised metrics, in the order of the tables (``docs/benchmark.md`` defines them).
+METRICS: tuple[Metric, ...] = (
+    Metric("success", "success", "-", "1 if the episode ran to the end (no termination) and "
+           "every vehicle is within the band of z_d at the last sample", "{:.2f}"),
+    Metric("settled", "settled", "-", "1 if depth_settling_time_s exists (no termination, every "
+           "vehicle stays within the band from some time on)", "{:.2f}"),
+    Metric("terminated", "terminated", "-", "1 if the episode ended early (safety violation: "
+           "surface, max_depth, max_pitch or non_finite)", "{:.2f}"),
+    Metric("depth_iae_m_s", "IAE", "m s", "sum over vehicles of the integral of |z_i - z_d| "
+           "(trapezoidal) over the flown part", "{:.1f}"),
+    Metric("depth_settling_time_s", "settle", "s", "first time after which every |z_i - z_d| "
+           "<= band to the end (settled episodes only)", "{:.1f}"),
+    Metric("overshoot_m", "overshoot", "m", "largest excursion beyond z_d in the direction of "
+           "travel, over vehicles", "{:.3f}"),
+    Metric("final_depth_error_m", "final err", "m", "max over vehicles of |z_i - z_d| at the "
+           "last sample", "{:.3g}"),
+    Metric("pitch_sync_rms_deg", "pitch sync", "deg", "RMS over time and vehicles of theta_i "
+           "minus the fleet-mean pitch", "{:.3g}"),
+    Metric("rudder_effort_rad2_s", "effort", "rad^2 s", "sum over vehicles of the integral "
+           "of delta_i^2 (actual rudder)", "{:.3g}"),
+    Metric("rudder_total_variation_deg", "rudder TV", "deg", "sum over vehicles and steps of "
+           "|delta_i[k+1] - delta_i[k]| (chattering)", "{:.4g}"),
+    Metric("rudder_sign_changes", "sign chg", "-", "rudder sign flips summed over vehicles "
+           "(samples with |delta| <= 1e-3 delta_max ignored)", "{:.4g}"),
+    Metric("max_abs_rudder_deg", "max|rudder|", "deg", "largest actual rudder angle",
+           "{:.2f}"),
+    Metric("final_pitch_deg", "final pitch", "deg", "max over vehicles of |theta_i| at the "
+           "last sample", "{:.3g}"),
+)
+
+_METRIC_BY_COLUMN = {m.column: m for m in METRICS}
+
+#: Columns of ``results.csv``, in order.
+CSV_COLUMNS: tuple[str, ...] = (
+    "policy", "scenario", "episode", "seed", "initial_depths_m", "steps", "duration_s",
+    "termination_reason", *(m.column for m in METRICS),
+)
+
+_INT_COLUMNS = ("episode", "seed", "steps", "success", "settled", "terminated",
+                "rudder_sign_changes")
+_STR_COLUMNS = ("policy", "scenario", "initial_depths_m", "termination_reason")
+
+
+# ---------------------------------------------------------------- scenarios
+@dataclass(frozen=True)
+class BenchmarkScenario:
+    """A benchmark scenario: an env configuration plus what the autopilots assume.
+
+    Attributes
+    ----------
+    name
+        Unique label (CSV ``scenario`` column, file names).
+    config
+        The validated env configuration.
+    model
+        The scripted autopilots' nominal model; None: the config's vehicle
+        (``from_env``'s default: an autopilot that knows its plant, or the
+        nominal vehicle under ``model_mismatch``).
+    seed_key
+        Key of the episode seeds (default ``name``); scenarios that share it
+        share their episodes' initial depths (the robustness sweep uses the
+        base scenario's name for every fault level).
+    description
+        One line for the summary.
+    """
+
+    name: str
+    config: EnvConfig
+    model: Vehicle | None = None
+    seed_key: str | None = None
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"name: expected a non-empty string, got {self.name!r}")
+        if not isinstance(self.config, EnvConfig):
+            raise TypeError(f"config: expected an EnvConfig, got {type(self.config).__name__}")
+        if self.model is not None and not isinstance(self.model, Vehicle):
+            raise TypeError(f"model: expected a Vehicle or None, got {type(self.model).__name__}")
+
+    @property
+    def key(self) -> str:
+        return self.name if self.seed_key is None else self.seed_key
+
+    def with_duration(self, duration: float | None) -> BenchmarkScenario:
+        """A copy whose episodes last ``duration`` seconds (None: unchanged)."""
+        if duration is None:
+            return self
+        return dataclasses.replace(self, config=self.config.replace(episode_duration=duration))
+
+
+def _builtin(name: str) -> BenchmarkScenario:
+    desc = BUILTIN_SCENARIOS[name]
+    if name == "paper":
+        cfg = EnvConfig.from_kwargs(preset="paper", initial_depth_range=list(PAPER_DEPTH_RANGE))
+        return BenchmarkScenario(name, cfg, description=desc)
+    if name == "paper_fixed":
+        return BenchmarkScenario(name, EnvConfig.from_kwargs(preset="paper"), description=desc)
+    if name == "paper_uncertain":
+        from .reproduce import uncertain_plant
+
+        cfg = EnvConfig.from_kwargs(preset="paper", vehicle=uncertain_plant(),
+                                    initial_depth_range=list(PAPER_DEPTH_RANGE))
+        return BenchmarkScenario(name, cfg, model=PAPER_AUV, description=desc)
+    raise AssertionError(name)
+
+
+def _allowed_scenarios() -> str:
+    from ..scenario import list_scenarios
+
+    presets = [p for p in PRESETS if p not in BUILTIN_SCENARIOS]
+    return (f"built-in {list(BUILTIN_SCENARIOS)}, env presets {presets}, shipped scenario "
+            f"files {list_scenarios()}, or a path to a .yaml/.json scenario file")
+
+
+def resolve_scenario(spec: str | PathLike | BenchmarkScenario) -> BenchmarkScenario:
+    """A :class:`BenchmarkScenario` from a name, a preset, a scenario file or itself.
+
+    Order: :data:`BUILTIN_SCENARIOS`, then ``EnvConfig`` presets (``chain5``,
+    ``single``), then scenario files (a path, or a shipped name,
+    :func:`auv_coord_env.scenario.scenario_path`).
+
+    Raises
+    ------
+    ValueError
+        An unknown name (the message names it and lists what is allowed), or
+        an invalid scenario file (its own message).
+    """
+    if isinstance(spec, BenchmarkScenario):
+        return spec
+    if not isinstance(spec, (str, PathLike)):
+        raise TypeError(f"scenarios: expected a name or a path, got {spec!r}")
+    text = str(spec).strip()
+    if text in BUILTIN_SCENARIOS:
+        return _builtin(text)
+    if text in PRESETS:
+        return BenchmarkScenario(text, EnvConfig.from_kwargs(preset=text),
+                                 description=f"env preset {text!r}")
+    from ..scenario import load_scenario
+
+    try:
+        sc = load_scenario(text)
+    except FileNotFoundError:
+        raise ValueError(f"scenarios: unknown scenario {text!r}; allowed: "
+                         f"{_allowed_scenarios()}") from None
+    return BenchmarkScenario(sc.name, sc.config, description=sc.description or str(sc.path))
+
+
+# ----------------------------------------------------------------- policies
+class BoundPolicy:
+    """A policy bound to one scenario's core: ``reset()``, ``__call__(obs) -> actions``.
+
+    ``obs`` (B, N, obs_dim) of the core -> actions (B, N, 1 + M).
+    """
+
+    def __init__(self, fn: Callable[[np.ndarray], np.ndarray], reset: Callable[[], None]
+                 ) -> None:
+        self._fn, self._reset = fn, reset
+
+    def reset(self) -> None:
+        self._reset()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self._fn(obs)
+
+
+class NotApplicable(ValueError):
+    """A policy cannot act in a scenario (its observation or message needs differ)."""
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A resolved policy name: :func:`resolve_policy`.
+
+    ``name`` is the spec as given (the CSV ``policy`` column); ``kind`` one of
+    :data:`SCRIPTED_POLICIES` or :data:`LEARNED_PREFIXES`; ``path`` the model
+    of a learned policy.
+    """
+
+    name: str
+    kind: str
+    path: Path | None = None
+    _learned: Any = field(default=None, compare=False, repr=False)
+
+    @property
+    def learned(self) -> bool:
+        return self.kind in LEARNED_PREFIXES
+
+    def config_for(self, config: EnvConfig) -> EnvConfig:
+        """The scenario's config as this policy flies it.
+
+        A learned policy trained on a Gymnasium id (no message channel) gets
+        ``message_dim = 0``: messages carry no physics, so the episode is the same.
+        """
+        if self.learned and self._learned is not None and self._learned.config is not None \
+                and not self._learned.config.multi_agent and config.message_dim != 0:
+            return config.replace(message_dim=0)
+        return config
+
+    def bind(self, core: FleetCore, scenario: BenchmarkScenario) -> BoundPolicy:
+        """The policy acting on ``core``'s observations (raises :class:`NotApplicable`)."""
+        if self.learned:
+            return _bind_learned(self, core, scenario)
+        return _bind_scripted(self, core, scenario)
+
+
+def _bind_scripted(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
+                   ) -> BoundPolicy:
+    from baselines import make_policy
+
+    from ..control.smc import SMCGains
+
+    base = spec.kind.removesuffix("-bl")
+    kw: dict[str, Any] = {}
+    if scenario.model is not None:
+        kw["model"] = scenario.model
+    if spec.kind.endswith("-bl"):
+        # phi = k dt: the narrowest layer whose one-step switching term does not overshoot
+        kw["smc"] = SMCGains(boundary_layer=SMCGains().k * core.dt)
+    try:
+        policy = make_policy(base, core, **kw)
+    except ValueError as exc:
+        raise NotApplicable(f"{spec.name} on {scenario.name}: {exc}") from None
+    return BoundPolicy(policy, policy.reset)
+
+
+def _bind_learned(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
+                  ) -> BoundPolicy:
+    pol = spec._learned
+    B, N = core.n_worlds, core.n_vehicles
+    od, ad = core.obs_dim, core.action_dim
+    if (pol.obs_dim, pol.act_dim) == (od, ad):  # one shared network per agent
+        return BoundPolicy(pol, pol.reset)
+    if (pol.obs_dim, pol.act_dim) == (N * od, N * ad):  # centralised (FleetDepthControl-v0)
+        def central(obs: np.ndarray) -> np.ndarray:
+            return pol(obs.reshape(B, N * od)).reshape(B, N, ad)
+
+        return BoundPolicy(central, pol.reset)
+    raise NotApplicable(
+        f"{spec.name} on {scenario.name}: the model takes observations of {pol.obs_dim} and "
+        f"gives actions of {pol.act_dim} floats; the scenario's agents observe {od} and act "
+        f"with {ad} (N = {N}): it was trained on another graph or message size"
+    )
+
+
+def _allowed_policies() -> str:
+    return ", ".join([*SCRIPTED_POLICIES, *(f"{p}:PATH" for p in LEARNED_PREFIXES)])
+
+
+def resolve_policy(spec: str) -> PolicySpec:
+    """A :class:`PolicySpec` from a name: one of :data:`SCRIPTED_POLICIES` or ``ppo:PATH`` /
+    ``sac:PATH`` (loaded here; needs stable-baselines3).
+
+    Raises
+    ------
+    ValueError
+        Unknown name, or a model whose algorithm is not the prefix.
+    FileNotFoundError
+        ``PATH`` does not exist.
+    ImportError
+        stable-baselines3 (the ``rl`` extra) is not installed.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"policies: expected a policy name, got {spec!r}; allowed: "
+                         f"{_allowed_policies()}")
+    name = spec.strip()
+    if name in SCRIPTED_POLICIES:
+        return PolicySpec(name, name)
+    prefix, sep, path = name.partition(":")
+    if not sep or prefix not in LEARNED_PREFIXES or not path:
+        raise ValueError(f"policies: unknown policy {name!r}; allowed: {_allowed_policies()}")
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"policies: {name!r}: no run directory or model file {path!r}")
+    try:
+        from ..rl.policy import LearnedPolicy
+
+        learned = LearnedPolicy.load(p)
+    except ImportError as exc:
+        raise ImportError(
+            f"policies: {name!r} needs stable-baselines3 and torch (pip install torch==2.13.0, "
+            f"then pip install -e '.[rl]'): {exc}"
+        ) from exc
+    algo = learned.config.algo if learned.config is not None else None
+    if algo is not None and algo != prefix:
+        raise ValueError(f"policies: {name!r}: the run at {path!r} was trained with {algo!r}, "
+                         f"not {prefix!r}; use {algo}:{path}")
+    return PolicySpec(name, prefix, p, learned)
+
+
+def _split(items: str | Iterable[Any]) -> list[Any]:
+    if isinstance(items, str):
+        return [s.strip() for s in items.split(",") if s.strip()]
+    return list(items)
+
+
+# ------------------------------------------------------------------ seeding
+def _key_hash(key: str) -> int:
+    return zlib.crc32(key.encode("utf-8"))
+
+
+def episode_seed(seed: int, key: str, episode: int) -> int:
+    """Seed of episode ``episode`` of the scenario with seed key ``key``: f(S, s, e).
+
+    ``SeedSequence([seed, crc32(key), episode])``'s first 32-bit word: independent
+    streams per scenario and episode, stable across Python runs and machines.
+    """
+    return int(np.random.SeedSequence([seed, _key_hash(key), episode])
+               .generate_state(1, dtype=np.uint32)[0])
+
+
+def batch_seed(seed: int, name: str) -> int:
+    """Seed of the fault / noise draws of a batched run of scenario ``name``."""
+    return int(np.random.SeedSequence([seed, _key_hash(name), 2**32 - 1])
+               .generate_state(1, dtype=np.uint32)[0])
+
+
+# ------------------------------------------------------------------ running
+@dataclass
+class EpisodeLog:
+    """One flown episode; arrays of shape (T, N) unless noted, T = steps + 1 samples
+    (fewer when the state became non-finite).
+
+    ``t`` (T,) [s]; ``depth`` [m]; ``pitch`` [rad]; ``rudder`` the actual rudder
+    over [t_k, t_k+1) [rad] (the last sample repeats the last one);
+    ``desired_depth`` (T,) [m]; ``termination_reason`` None or a name of
+    :data:`~auv_coord_env.envs.core.TERMINATION_REASONS`; ``seed``; ``initial_depths`` (N,).
+    """
+
+    t: np.ndarray
+    depth: np.ndarray
+    pitch: np.ndarray
+    rudder: np.ndarray
+    desired_depth: np.ndarray
+    termination_reason: str | None
+    seed: int
+    initial_depths: np.ndarray
+    steps: int
+
+
+def _initial_depths(core: FleetCore, seeds: Sequence[int]) -> np.ndarray:
+    """(len(seeds), N): each episode's draw, as ``env.reset(seed=s)`` makes it."""
+    return np.concatenate([core.initial_depths(np.random.default_rng(s), 1) for s in seeds])
+
+
+def _fly(core: FleetCore, policy: BoundPolicy, rng: np.random.Generator,
+         depths: np.ndarray | None, seeds: Sequence[int]) -> list[EpisodeLog]:
+    """All worlds of ``core`` for one episode; a world is logged until it terminates."""
+    B = core.n_worlds
+    snap = core.reset(rng, depths=depths)
+    policy.reset()
+    z0 = core.x[..., Z].copy()
+    E = core.episode_steps
+    t = np.arange(E + 1) * core.dt
+    depth = np.empty((E + 1, B, core.n_vehicles))
+    pitch = np.empty_like(depth)
+    rudder = np.empty_like(depth)
+    zd = np.empty((E + 1, B))
+    end = np.full(B, E, dtype=np.int64)  # last sample index of each world
+    reason = np.zeros(B, dtype=np.int64)
+    alive = np.ones(B, dtype=bool)
+    depth[0], pitch[0], zd[0] = core.x[..., Z], core.x[..., THETA], snap.desired_depth
+    with np.errstate(all="ignore"):  # a diverged world's arithmetic is not news
+        for k in range(E):
+            res = core.step(policy(snap.obs))
+            rudder[k] = core.rudder
+            depth[k + 1], pitch[k + 1], zd[k + 1] = core.x[..., Z], core.x[..., THETA], \
+                res.desired_depth
+            done = alive & res.terminated
+            if done.any():
+                end[done] = k + 1
+                reason[done] = res.reason[done]
+                alive &= ~done
+                if not alive.any():
+                    break
+            snap = res
+    logs = []
+    for b in range(B):
+        n = int(end[b]) + 1
+        d, p, r = depth[:n, b], pitch[:n, b], rudder[:n, b].copy()
+        r[n - 1] = r[n - 2] if n >= 2 else 0.0  # no rudder after the last sample
+        ok = np.isfinite(d).all(axis=1) & np.isfinite(p).all(axis=1) & np.isfinite(r).all(axis=1)
+        m = n if ok.all() else int(np.argmin(ok))  # keep the finite prefix
+        logs.append(EpisodeLog(
+            t=t[:m].copy(), depth=d[:m].copy(), pitch=p[:m].copy(), rudder=r[:m].copy(),
+            desired_depth=zd[:m, b].copy(),
+            termination_reason=TERMINATION_REASONS[int(reason[b])], seed=int(seeds[b]),
+            initial_depths=z0[b].copy(), steps=int(end[b]),
+        ))
+    return logs
+
+
+def run_episodes(policy: PolicySpec | str, scenario: BenchmarkScenario | str, episodes: int,
+                 seed: int = 0, *, batch: bool = True) -> list[EpisodeLog]:
+    """Fly ``episodes`` seeded episodes of ``scenario`` with ``policy`` (see the module
+    docstring for the seeding).
+
+    Raises
+    ------
+    NotApplicable
+        The policy cannot act in the scenario (a ``ValueError``).
+    """
+    spec = resolve_policy(policy) if isinstance(policy, str) else policy
+    sc = resolve_scenario(scenario)
+    episodes = _count("episodes", episodes)
+    seed = _count("seed", seed, low=0)
+    seeds = [episode_seed(seed, sc.key, e) for e in range(episodes)]
+    cfg = spec.config_for(sc.config)
+    if batch:
+        core = FleetCore(cfg, n_worlds=episodes)
+        bound = spec.bind(core, sc)
+        depths = _initial_depths(core, seeds)
+        return _fly(core, bound, np.random.default_rng(batch_seed(seed, sc.name)), depths, seeds)
+    core = FleetCore(cfg, n_worlds=1)
+    bound = spec.bind(core, sc)
+    logs: list[EpisodeLog] = []
+    for s in seeds:
+        logs += _fly(core, bound, np.random.default_rng(s), None, [s])
+    return logs
+
+
+def _count(name: str, value: object, low: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def episode_metrics(log: EpisodeLog, rudder_limit: float, band: float = SETTLE_BAND
+                    ) -> dict[str, Any]:
+    """The metric columns of one episode (the keys of :data:`METRICS` plus
+    ``steps``, ``duration_s``, ``termination_reason``), from :mod:`auv_coord_env.metrics`.
+
+    Definitions: ``docs/benchmark.md``.  A terminated episode is measured over
+    its flown part; it is never a success and never settled.
+    """
+    if log.t.shape[0] < 2:  # diverged at once: nothing finite to measure
+        m: dict[str, Any] = {c.column: None for c in METRICS}
+    else:
+        m = metrics.rollout_metrics(log.t, log.depth, log.desired_depth, log.pitch, log.rudder,
+                                    settle_band=band, delta_max=rudder_limit)
+        m.pop("surface_convergence_time_s")
+    terminated = log.termination_reason is not None
+    if terminated:
+        m["depth_settling_time_s"] = None
+    final = m["final_depth_error_m"]
+    m["terminated"] = int(terminated)
+    m["settled"] = int(m["depth_settling_time_s"] is not None)
+    m["success"] = int(not terminated and final is not None and final <= band)
+    m["steps"] = log.steps
+    m["duration_s"] = float(log.steps) * float(log.t[1] - log.t[0]) if log.t.shape[0] > 1 \
+        else 0.0
+    m["termination_reason"] = log.termination_reason
+    return m
+
+
+# ------------------------------------------------------------------ results
+@dataclass
+class BenchmarkResult:
+    """What :func:`run_benchmark` measured.
+
+    ``rows``: one dict per policy, scenario and episode (:data:`CSV_COLUMNS`);
+    ``summary``: :func:`summarize` of the rows; ``skipped``: (policy, scenario,
+    reason) of pairs that cannot run; ``logs``: the first ``plot_episodes``
+    episodes per (scenario, policy); ``settings``; ``files``: what was written.
+    """
+
+    rows: list[dict[str, Any]]
+    summary: dict[str, dict[str, dict[str, Any]]]
+    skipped: list[tuple[str, str, str]]
+    logs: dict[tuple[str, str], list[EpisodeLog]]
+    settings: dict[str, Any]
+    files: list[Path] = field(default_factory=list)
+
+
+def run_benchmark(
+    policies: str | Sequence[str] = ("smc", "asmc", "smc-bl", "asmc-bl", "pid"),
+    scenarios: str | Sequence[str | PathLike | BenchmarkScenario] = ("paper",),
+    episodes: int = 10,
+    seed: int = 0,
+    out: str | PathLike | None = None,
+    *,
+    duration: float | None = None,
+    batch: bool = True,
+    band: float = SETTLE_BAND,
+    plot_episodes: int = 1,
+    progress: Callable[[str], None] | None = None,
+    command: str | None = None,
+) -> BenchmarkResult:
+    """Fly every policy on the same seeded episodes of every scenario; optionally write DIR.
+
+    Parameters
+    ----------
+    policies
+        Names (or one comma-separated string): :data:`SCRIPTED_POLICIES`,
+        ``ppo:PATH``, ``sac:PATH``.  All are resolved (and learned models
+        loaded) before anything runs.
+    scenarios
+        Names, paths or :class:`BenchmarkScenario` objects (:func:`resolve_scenario`).
+    episodes
+        K >= 1 episodes per scenario.
+    seed
+        S >= 0; episode e of scenario s has seed :func:`episode_seed` ``(S, s, e)``.
+    out
+        Output directory (created): ``results.csv``, ``summary.md``,
+        ``summary.json``, ``depth_<scenario>.png``, ``bar_<metric>.png``.
+        None: nothing is written.
+    duration
+        Episode length override [s] for every scenario (None: each scenario's).
+    batch
+        Fly the K episodes as K worlds of one core (fast); False: one episode
+        at a time, each exactly ``parallel_env(...).reset(seed=seed)``.
+    band
+        Settling / success band [m] (0.2).
+    plot_episodes
+        Episodes per scenario drawn in the depth figures (and kept in ``logs``).
+    progress
+        Called with a line per finished (policy, scenario), e.g. ``print``.
+    command
+        The command line, recorded in ``summary.md``.
+
+    Raises
+    ------
+    ValueError
+        Unknown or duplicate policy / scenario names (naming them), or no
+        policy that can run in any scenario.
+    """
+    pol_specs = _split(policies)
+    sc_specs = _split(scenarios) if isinstance(scenarios, str) else list(scenarios)
+    if not pol_specs:
+        raise ValueError("policies: give at least one policy")
+    if not sc_specs:
+        raise ValueError("scenarios: give at least one scenario")
+    resolved = [resolve_policy(p) for p in pol_specs]
+    names = [p.name for p in resolved]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"policies: duplicate policy name(s) {dup}")
+    scs = [resolve_scenario(s).with_duration(duration) for s in sc_specs]
+    sc_names = [s.name for s in scs]
+    dup = sorted({n for n in sc_names if sc_names.count(n) > 1})
+    if dup:
+        raise ValueError(f"scenarios: duplicate scenario name(s) {dup}")
+    episodes = _count("episodes", episodes)
+    seed = _count("seed", seed, low=0)
+    plot_episodes = _count("plot_episodes", plot_episodes, low=0)
+
+    rows: list[dict[str, Any]] = []
+    skipped: list[tuple[str, str, str]] = []
+    logs: dict[tuple[str, str], list[EpisodeLog]] = {}
+    for sc in scs:
+        limit = float(min(v.rudder_limit for v in sc.config.vehicles))
+        for spec in resolved:
+            try:
+                eps = run_episodes(spec, sc, episodes, seed, batch=batch)
+            except NotApplicable as exc:
+                skipped.append((spec.name, sc.name, str(exc)))
+                if progress:
+                    progress(f"skipped {exc}")
+                continue
+            for e, log in enumerate(eps):
+                row = {"policy": spec.name, "scenario": sc.name, "episode": e, "seed": log.seed,
+                       "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths)}
+                row.update(episode_metrics(log, limit, band))
+                rows.append({c: row.get(c) for c in CSV_COLUMNS})
+            logs[(sc.name, spec.name)] = eps[:plot_episodes]
+            if progress:
+                ok = sum(r["success"] for r in rows[-episodes:])
+                progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
+                         f"{ok}/{episodes}")
+    if not rows:
+        raise ValueError(f"no policy can run in these scenarios: {skipped}")
+    settings = {
+        "policies": names, "scenarios": sc_names, "episodes": episodes, "seed": seed,
+        "duration_s": {s.name: s.config.duration for s in scs}, "batch": batch, "band_m": band,
+        "descriptions": {s.name: s.description for s in scs}, "command": command,
+    }
+    result = BenchmarkResult(rows, summarize(rows), skipped, logs, settings)
+    if out is not None:
+        result.files = write_outputs(result, Path(out))
+    return result
+
+
+def summarize(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95
+              ) -> dict[str, dict[str, dict[str, Any]]]:
+    """``{scenario: {policy: {...}}}``: per metric column ``{"mean", "half_width", "n"}``
+    (:func:`auv_coord_env.metrics.mean_ci`; None values dropped; an all-None column
+    gives mean None and n 0), plus ``episodes`` and ``termination_reasons``
+    (``{reason: count}``)."""
+    groups: dict[str, dict[str, list[Mapping[str, Any]]]] = {}
+    for r in rows:
+        groups.setdefault(r["scenario"], {}).setdefault(r["policy"], []).append(r)
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for sc, by_policy in groups.items():
+        out[sc] = {}
+        for pol, rs in by_policy.items():
+            entry: dict[str, Any] = {"episodes": len(rs)}
+            for m in METRICS:
+                values = [r[m.column] for r in rs]
+                if all(v is None for v in values):
+                    entry[m.column] = {"mean": None, "half_width": None, "n": 0}
+                    continue
+                ci = metrics.mean_ci(values, confidence)
+                entry[m.column] = {"mean": ci.mean, "half_width": ci.half_width, "n": ci.n}
+            reasons: dict[str, int] = {}
+            for r in rs:
+                if r["termination_reason"]:
+                    reasons[r["termination_reason"]] = reasons.get(r["termination_reason"], 0) + 1
+            entry["termination_reasons"] = reasons
+            out[sc][pol] = entry
+    return out
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def write_results(rows: Sequence[Mapping[str, Any]], path: str | PathLike) -> Path:
+    """``results.csv``: :data:`CSV_COLUMNS`, floats at full precision (``repr``), None empty."""
+    p = Path(path)
+    with p.open("w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(CSV_COLUMNS)
+        for r in rows:
+            w.writerow([_cell(r.get(c)) for c in CSV_COLUMNS])
+    return p
+
+
+def read_results(path: str | PathLike) -> list[dict[str, Any]]:
+    """Read ``results.csv`` back (ints, floats, empty cells as None)."""
+    out = []
+    with Path(path).open(newline="") as fh:
+        for raw in csv.DictReader(fh):
+            row: dict[str, Any] = {}
+            for k, v in raw.items():
+                if v == "":
+                    row[k] = None
+                elif k in _STR_COLUMNS:
+                    row[k] = v
+                elif k in _INT_COLUMNS:
+                    row[k] = int(v)
+                else:
+                    row[k] = float(v)
+            out.append(row)
+    return out
+
+
+def _fmt_ci(stat: Mapping[str, Any], fmt: str) -> str:
+    if stat["mean"] is None:
+        return "-"
+    text = fmt.format(stat["mean"])
+    hw = stat["half_width"]
+    if hw is not None and math.isfinite(hw) and hw > 1e-12 * max(1.0, abs(stat["mean"])):
+        text += " ± " + fmt.format(hw)
+    return text
+
+
+def format_summary(result: BenchmarkResult) -> str:
+    """``summary.md``: settings, then per scenario one table (mean ± 95 % half-width)."""
+    s = result.settings
+    lines = ["# Benchmark summary", ""]
+    if s.get("command"):
+        lines += ["```", s["command"], "```", ""]
+    lines += [
+        (f"Episodes per scenario: {s['episodes']}, seed {s['seed']}, "
+         f"{'batched' if s['batch'] else 'one world per episode'}; band {s['band_m']} m. "
+         "Cells: mean ± half-width of the 95 % Student-t interval over episodes "
+         "(`metrics.mean_ci`; no ± when all values are equal). Settling time: mean over "
+         "settled episodes only (n in the `settled` column). Definitions: "
+         "`docs/benchmark.md`."),
+        "",
+    ]
+    cols = list(METRICS)
+    for sc, by_policy in result.summary.items():
+        lines += [f"## {sc}", "", s["descriptions"].get(sc, ""),
+                  f"Duration {s['duration_s'][sc]:g} s.", ""]
+        head = ["policy", *(f"{m.label} [{m.unit}]" if m.unit != "-" else m.label for m in cols),
+                "terminations"]
+        lines.append("| " + " | ".join(head) + " |")
+        lines.append("|" + "---|" * len(head))
+        for pol, entry in by_policy.items():
+            cells = [f"`{pol}`"]
+            for m in cols:
+                cell = _fmt_ci(entry[m.column], m.fmt)
+                if m.column == "depth_settling_time_s" and entry[m.column]["n"]:
+                    cell += f" (n={entry[m.column]['n']})"
+                cells.append(cell)
+            reasons = entry["termination_reasons"]
+            cells.append(", ".join(f"{k}: {v}" for k, v in sorted(reasons.items())) or "none")
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    if result.skipped:
+        lines += ["## Not applicable", ""]
+        lines += [f"* `{p}` on `{sc}`: {why}" for p, sc, why in result.skipped]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "scenario"
+
+
+def write_outputs(result: BenchmarkResult, out: Path) -> list[Path]:
+    """Write results.csv, summary.md, summary.json and the figures into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = [write_results(result.rows, out / "results.csv")]
+    md = out / "summary.md"
+    md.write_text(format_summary(result))
+    js = out / "summary.json"
+    doc = {"settings": result.settings, "summary": result.summary, "skipped": result.skipped}
+    js.write_text(json.dumps(_finite_or_none(doc), indent=2, default=_json_default,
+                             allow_nan=False))
+    files += [md, js]
+    files += plot_depths(result, out)
+    files += plot_bars(result, out)
+    return files
+
+
+def _finite_or_none(value: Any) -> Any:
+    """Strict-JSON copy: NaN / inf (the half-width of a single value) become None."""
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    raise TypeError(f"not JSON serialisable: {value!r}")
+
+
+# ------------------------------------------------------------------ figures
+def _figure(**kw: Any) -> Any:
+    """A pyplot-free figure (no global backend state: safe in notebooks and threads)."""
+    from matplotlib.figure import Figure
+
+    return Figure(**kw)
+
+
+def plot_depths(result: BenchmarkResult, out: Path) -> list[Path]:
+    """``depth_<scenario>.png``: one panel per policy, every vehicle of the kept episodes
+    (episode 0 solid, later ones faint), z_d dashed."""
+    paths = []
+    for sc in result.settings["scenarios"]:
+        pols = [p for p in result.settings["policies"] if result.logs.get((sc, p))]
+        if not pols:
+            continue
+        ncol = min(3, len(pols))
+        nrow = math.ceil(len(pols) / ncol)
+        fig = _figure(figsize=(4.6 * ncol, 3.3 * nrow))
+        axes = np.atleast_1d(fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
+                             ).ravel()
+        for ax, pol in zip(axes, pols):
+            for e, log in enumerate(result.logs[(sc, pol)]):
+                for i in range(log.depth.shape[1]):
+                    ax.plot(log.t, log.depth[:, i], lw=0.9 if e == 0 else 0.6,
+                            alpha=1.0 if e == 0 else 0.35, color=f"C{i}",
+                            label=f"AUV {i + 1}" if e == 0 else None)
+                if e == 0:
+                    ax.plot(log.t, log.desired_depth, "k--", lw=0.8, label="z_d")
+                    if log.termination_reason:
+                        ax.axvline(log.t[-1], color="r", lw=0.8)
+            ax.set_title(pol, fontsize=10)
+            ax.grid(alpha=0.3)
+        for ax in axes[len(pols):]:
+            ax.set_visible(False)
+        axes[0].invert_yaxis()  # shared y: depth points down
+        axes[0].legend(fontsize=7, loc="best")
+        for ax in axes[-ncol:]:
+            ax.set_xlabel("time [s]")
+        for r in range(nrow):
+            axes[r * ncol].set_ylabel("depth [m]")
+        n = max(len(v) for k, v in result.logs.items() if k[0] == sc)
+        fig.suptitle(f"Depths, scenario {sc} (first {n} episode{'s' if n > 1 else ''})")
+        fig.tight_layout()
+        path = out / f"depth_{_slug(sc)}.png"
+        fig.savefig(path, dpi=100)
+        paths.append(path)
+    return paths
+
+
+def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
+    """``bar_<metric>.png``: per metric, groups = scenarios, bars = policies, 95 % CI bars."""
+    paths = []
+    scs = result.settings["scenarios"]
+    pols = result.settings["policies"]
+    width = 0.8 / max(1, len(pols))
+    for m in METRICS:
+        fig = _figure(figsize=(max(5.0, 1.2 + 1.1 * len(scs) * max(1, len(pols)) * 0.5), 3.6))
+        ax = fig.subplots()
+        values = []
+        for j, pol in enumerate(pols):
+            xs, ys, es = [], [], []
+            for g, sc in enumerate(scs):
+                stat = result.summary.get(sc, {}).get(pol, {}).get(m.column)
+                if stat is None or stat["mean"] is None:
+                    continue
+                hw = stat["half_width"]
+                xs.append(g + (j - (len(pols) - 1) / 2) * width)
+                ys.append(stat["mean"])
+                es.append(hw if hw is not None and math.isfinite(hw) else 0.0)
+            values += ys
+            if xs:
+                ax.bar(xs, ys, width * 0.95, yerr=es, capsize=3, color=f"C{j}", label=pol)
+        positive = [v for v in values if v > 0]
+        if positive and min(values) >= 0 and max(positive) / min(positive) > 1e3:
+            ax.set_yscale("log")
+        ax.set_xticks(range(len(scs)))
+        ax.set_xticklabels(scs)
+        unit = "" if m.unit == "-" else f" [{m.unit}]"
+        ax.set_ylabel(f"{m.label}{unit}")
+        ax.set_title(f"{m.column}: mean and 95 % interval ({result.settings['episodes']} "
+                     "episodes)", fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+        if values:
+            ax.legend(fontsize=7, loc="best")
+        else:
+            ax.text(0.5, 0.5, "no values (e.g. no episode settled)", ha="center",
+                    transform=ax.transAxes)
+        fig.tight_layout()
+        path = out / f"bar_{m.column}.png"
+        fig.savefig(path, dpi=100)
+        paths.append(path)
+    return paths

@@ -1,0 +1,264 @@
+"""Benchmark and robustness sweep: files, seeding, aggregation, names (docs/benchmark.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auv_coord_env import metrics
+from auv_coord_env.cli import main
+from auv_coord_env.envs.config import EnvConfig
+from auv_coord_env.experiments import benchmark as bm
+from auv_coord_env.experiments import robustness as rb
+
+POLICIES = ["smc", "smc-bl", "asmc-bl", "pid"]
+SCENARIOS = ["paper", "chain5"]
+K = 3
+DURATION = 8.0  # s: 160 control steps, enough for every code path
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    result = bm.run_benchmark(POLICIES, SCENARIOS, episodes=K, seed=7, out=out,
+                              duration=DURATION, plot_episodes=2)
+    return out, result
+
+
+def test_a_row_for_every_policy_scenario_and_episode(run):
+    out, result = run
+    rows = bm.read_results(out / "results.csv")
+    keys = [(r["policy"], r["scenario"], r["episode"]) for r in rows]
+    assert sorted(keys) == sorted((p, s, e) for p in POLICIES for s in SCENARIOS
+                                  for e in range(K))
+    assert list(rows[0]) == list(bm.CSV_COLUMNS)
+    for r in rows:
+        assert r["steps"] == round(DURATION / 0.05) and r["duration_s"] == DURATION
+        assert r["success"] in (0, 1) and r["settled"] in (0, 1) and r["terminated"] in (0, 1)
+    for name in ("summary.md", "summary.json", "depth_paper.png", "depth_chain5.png",
+                 *(f"bar_{m.column}.png" for m in bm.METRICS)):
+        assert (out / name).stat().st_size > 0, name
+    md = (out / "summary.md").read_text()
+    assert all(f"`{p}`" in md for p in POLICIES) and "## chain5" in md
+    assert len(result.logs[("paper", "pid")]) == 2  # plot_episodes
+
+
+def test_same_seed_gives_the_identical_csv(run, tmp_path):
+    out, _ = run
+    bm.run_benchmark(POLICIES, SCENARIOS, episodes=K, seed=7, out=tmp_path, duration=DURATION)
+    assert (tmp_path / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
+    other = bm.run_benchmark(["pid"], ["paper"], episodes=K, seed=8, duration=DURATION)
+    mine = [r for r in run[1].rows if r["policy"] == "pid" and r["scenario"] == "paper"]
+    assert [r["seed"] for r in other.rows] != [r["seed"] for r in mine]
+    assert [r["initial_depths_m"] for r in other.rows] != [r["initial_depths_m"] for r in mine]
+
+
+def test_every_policy_sees_the_same_initial_depths(run):
+    _, result = run
+    by_episode: dict = {}
+    for r in result.rows:
+        by_episode.setdefault((r["scenario"], r["episode"]), set()).add(
+            (r["seed"], r["initial_depths_m"]))
+    assert all(len(v) == 1 for v in by_episode.values())
+    for sc in SCENARIOS:  # and the episodes differ (depths drawn from a range)
+        assert len({next(iter(by_episode[(sc, e)])) for e in range(K)}) == K
+    z0 = [float(v) for v in next(iter(by_episode[("paper", 0)]))[1].split(";")]
+    assert all(5.0 <= z < 15.0 for z in z0)
+
+
+def test_episode_seed_replays_the_env_episode():
+    pytest.importorskip("pettingzoo")
+    from auv_coord_env import parallel_env
+
+    logs = bm.run_episodes("pid", "paper", 2, seed=3)
+    for e, log in enumerate(logs):
+        assert log.seed == bm.episode_seed(3, "paper", e)
+        env = parallel_env(preset="paper", initial_depth_range=[5.0, 15.0])
+        obs, _ = env.reset(seed=log.seed)
+        np.testing.assert_array_equal([o[0] for o in obs.values()], log.initial_depths)
+
+
+def test_batched_and_one_world_runs_agree():
+    sc = bm.resolve_scenario("paper").with_duration(5.0)
+    a = bm.run_episodes("asmc-bl", sc, 3, seed=1, batch=True)
+    b = bm.run_episodes("asmc-bl", sc, 3, seed=1, batch=False)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.initial_depths, y.initial_depths)
+        np.testing.assert_allclose(x.depth, y.depth, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(x.rudder, y.rudder, rtol=0, atol=1e-12)
+
+
+def test_paper_fixed_uses_the_paper_depths():
+    (log,) = bm.run_episodes("pid", bm.resolve_scenario("paper_fixed").with_duration(1.0), 1)
+    np.testing.assert_array_equal(log.initial_depths, [10.0, 12.0, 8.0])
+    sc = bm.resolve_scenario("paper_uncertain")
+    assert sc.model is not None and sc.config.vehicles[0] != sc.model
+
+
+def test_summary_interval_is_mean_ci_of_the_csv_column(run):
+    out, _ = run
+    rows = bm.read_results(out / "results.csv")
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())["summary"]
+    for sc in SCENARIOS:
+        for pol in POLICIES:
+            mine = [r for r in rows if r["scenario"] == sc and r["policy"] == pol]
+            for m in bm.METRICS:
+                values = [r[m.column] for r in mine]
+                stat = summary[sc][pol][m.column]
+                if all(v is None for v in values):
+                    assert stat["n"] == 0
+                    continue
+                ci = metrics.mean_ci(values)
+                assert stat["mean"] == ci.mean and stat["n"] == ci.n
+                assert stat["half_width"] == ci.half_width or (
+                    math.isnan(ci.half_width) and stat["half_width"] is None
+                    or math.isnan(stat["half_width"]))
+
+
+def _log(depth, rudder, reason=None, dt=1.0):
+    depth = np.asarray(depth, dtype=float)
+    t = np.arange(depth.shape[0]) * dt
+    return bm.EpisodeLog(t=t, depth=depth, pitch=np.zeros_like(depth),
+                         rudder=np.asarray(rudder, dtype=float),
+                         desired_depth=np.full(t.shape, 20.0), termination_reason=reason,
+                         seed=0, initial_depths=depth[0], steps=depth.shape[0] - 1)
+
+
+def test_metrics_and_aggregation_on_synthetic_trajectories():
+    limit = math.radians(15.0)
+    good = _log([[10, 20], [15, 20], [19.9, 20], [20.1, 20], [20.05, 20]],
+                [[0.1, 0], [-0.1, 0], [0.1, 0], [0, 0], [0, 0]])
+    m = bm.episode_metrics(good, limit)
+    assert m["depth_iae_m_s"] == pytest.approx(7.5 + 2.55 + 0.1 + 0.075)
+    assert m["depth_settling_time_s"] == 2.0
+    assert m["overshoot_m"] == pytest.approx(0.1)
+    assert m["final_depth_error_m"] == pytest.approx(0.05)
+    assert m["rudder_effort_rad2_s"] == pytest.approx(0.025)
+    assert m["rudder_total_variation_deg"] == pytest.approx(math.degrees(0.5))
+    assert m["rudder_sign_changes"] == 2
+    assert (m["success"], m["settled"], m["terminated"]) == (1, 1, 0)
+    assert m["steps"] == 4 and m["duration_s"] == 4.0
+
+    # inside the band at the end, but terminated early: neither success nor settled
+    crashed = _log([[19.95, 20.0], [20.0, 20.0], [20.0, 20.1]], np.zeros((3, 2)), "max_pitch")
+    c = bm.episode_metrics(crashed, limit)
+    assert (c["success"], c["settled"], c["terminated"]) == (0, 0, 1)
+    assert c["depth_settling_time_s"] is None and c["termination_reason"] == "max_pitch"
+    # flown to the end but 1 m off: not a success, never settled
+    off = _log([[15.0], [18.0], [19.0]], np.zeros((3, 1)))
+    o = bm.episode_metrics(off, limit)
+    assert (o["success"], o["settled"], o["terminated"]) == (0, 0, 0)
+
+    rows = [dict(m, policy="p", scenario="s", episode=e) for e, m in enumerate((m, c, o))]
+    s = bm.summarize(rows)["s"]["p"]
+    assert s["episodes"] == 3
+    assert s["success"]["mean"] == pytest.approx(1 / 3)
+    assert s["settled"]["mean"] == pytest.approx(1 / 3)
+    assert s["terminated"]["mean"] == pytest.approx(1 / 3)
+    assert s["termination_reasons"] == {"max_pitch": 1}
+    assert s["depth_settling_time_s"] == {"mean": 2.0, "half_width": s["depth_settling_time_s"]
+                                          ["half_width"], "n": 1}
+
+
+def test_a_terminated_world_is_logged_until_its_end():
+    cfg = EnvConfig.from_kwargs(preset="paper", initial_depths=[0.5, 1.0, 1.0],
+                                desired_depth=0.0, episode_duration=20.0)
+    sc = bm.BenchmarkScenario("shallow", cfg)
+    (log,) = bm.run_episodes("pid", sc, 1)
+    m = bm.episode_metrics(log, math.radians(15))
+    assert log.termination_reason == "surface" and m["terminated"] == 1 and m["success"] == 0
+    assert log.t.shape[0] == log.steps + 1 < round(20.0 / 0.05) + 1
+    assert (log.depth[-1] < 0).any()
+
+
+def test_a_policy_that_cannot_act_is_skipped_and_listed():
+    cfg = EnvConfig.from_kwargs(preset="paper", message_dim=0, episode_duration=1.0)
+    result = bm.run_benchmark(["smc", "pid"], [bm.BenchmarkScenario("nomsg", cfg)], episodes=1)
+    assert {r["policy"] for r in result.rows} == {"pid"}
+    assert [s[:2] for s in result.skipped] == [("smc", "nomsg")]
+    assert "message_dim" in result.skipped[0][2]
+
+
+def test_bad_names_raise_errors_naming_them(capsys):
+    with pytest.raises(ValueError, match="'smcx'"):
+        bm.run_benchmark(["smc", "smcx"], ["paper"], episodes=1)
+    with pytest.raises(ValueError, match="'ppo'"):
+        bm.resolve_policy("ppo")
+    with pytest.raises(FileNotFoundError, match="no/such/run"):
+        bm.resolve_policy("ppo:no/such/run")
+    with pytest.raises(ValueError, match="'atlantis'"):
+        bm.run_benchmark(["smc"], ["paper", "atlantis"], episodes=1)
+    with pytest.raises(ValueError, match="duplicate"):
+        bm.run_benchmark(["pid", "pid"], ["paper"], episodes=1)
+    with pytest.raises(ValueError, match="episodes"):
+        bm.run_benchmark(["pid"], ["paper"], episodes=0)
+    with pytest.raises(TypeError):
+        bm.run_benchmark(["pid"], ["paper"], episodes=1, n_episodes=2)  # unknown keyword
+    assert main(["benchmark", "--policies", "pid,bogus", "--out", "unused"]) == 2
+    assert "'bogus'" in capsys.readouterr().err
+    assert main(["benchmark", "--scenarios", "atlantis", "--out", "unused"]) == 2
+    assert "'atlantis'" in capsys.readouterr().err
+
+
+def test_cli_help_and_run(tmp_path, capsys):
+    for cmd in ("benchmark", "robustness"):
+        with pytest.raises(SystemExit) as exc:
+            main([cmd, "--help"])
+        assert exc.value.code == 0
+        assert "--policies" in capsys.readouterr().out
+    assert main(["benchmark", "--policies", "pid", "--episodes", "2", "--duration", "2",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    rows = bm.read_results(tmp_path / "results.csv")
+    assert len(rows) == 2
+    assert "auv-coord benchmark --policies pid" in (tmp_path / "summary.md").read_text()
+
+
+def test_learned_policy_by_path(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from auv_coord_env.rl import train
+
+    run_dir = tmp_path / "tiny"
+    train("ppo", "auv_coord_v0", timesteps=64, seed=0, out=run_dir, n_envs=1,
+          hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
+          env_kwargs={"episode_duration": 2.0}, tensorboard=False, final_eval=False,
+          progress_bar=False)
+    spec = f"ppo:{run_dir}"
+    result = bm.run_benchmark([spec, "pid"], ["paper", "chain5"], episodes=2, duration=2.0)
+    assert {(r["policy"], r["scenario"]) for r in result.rows} == {
+        (spec, "paper"), ("pid", "paper"), ("pid", "chain5")}
+    assert result.skipped[0][:2] == (spec, "chain5")  # trained on the paper graph
+    same = [r["initial_depths_m"] for r in result.rows if r["scenario"] == "paper"]
+    assert same[:2] == same[2:]
+    with pytest.raises(ValueError, match="trained with 'ppo'"):
+        bm.resolve_policy(f"sac:{run_dir}")
+
+
+def test_robustness_sweep(tmp_path):
+    levels = {"loss_levels": (0.0, 0.5), "delay_levels_s": (0.0, 1.0),
+              "availability": (1.0, 0.5)}
+    cfg = bm.resolve_scenario("paper").config
+    conds = rb.conditions(cfg, **levels)
+    assert [c.label for c in conds] == ["none", "loss=0.5", "delay=1s", "markov up=0.5",
+                                        "schedule"]
+    assert conds[2].keys["link_faults"] == {"delay_steps": 20}
+    p_rec = conds[3].keys["topology"]["p_recover"]
+    p_fail = conds[3].keys["topology"]["p_fail"]
+    assert p_rec / (p_rec + p_fail) == pytest.approx(0.5)  # long-run availability
+
+    result = rb.run_robustness(["smc-bl", "pid"], ["paper"], episodes=2, duration=6.0,
+                               out=tmp_path, **levels)
+    assert len(result.rows) == 2 * len(conds) * 2
+    depths = {}
+    for r in result.rows:
+        depths.setdefault(r["episode"], set()).add(r["initial_depths_m"])
+    assert all(len(v) == 1 for v in depths.values())  # same start at every level
+    for name in ("robustness.csv", "robustness_summary.csv", "robustness.md",
+                 "robustness_loss_paper.png", "robustness_delay_paper.png",
+                 "robustness_switching_paper.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert len(result.summary) == 2 * len(conds)
+    assert "### delay: depth IAE" in (tmp_path / "robustness.md").read_text()
