@@ -17,15 +17,24 @@ __version__ = "0.1.0"
 _register_envs()  # no-op when gymnasium is not installed
 
 
+def _pettingzoo_envs():
+    try:
+        from .envs import pettingzoo_env
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("gymnasium", "pettingzoo"):
+            raise
+        raise ImportError(
+            f"auv_coord_env.parallel_env / env need the 'envs' extra ({exc.name} is not "
+            "installed): pip install 'auv-coord-env[envs]' (or pip install -e '.[envs]')"
+        ) from exc
+    return pettingzoo_env
+
+
 def parallel_env(**config: Any):
     """The PettingZoo ParallelEnv; keys as in ``docs/environments.md``."""
-    from .envs.pettingzoo_env import parallel_env as _parallel_env
-
-    return _parallel_env(**config)
+    return _pettingzoo_envs().parallel_env(**config)
 
 
 def env(**config: Any):
     """The PettingZoo AEC env (``parallel_to_aec`` of :func:`parallel_env`)."""
-    from .envs.pettingzoo_env import env as _env
-
-    return _env(**config)
+    return _pettingzoo_envs().env(**config)

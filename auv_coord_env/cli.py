@@ -264,17 +264,22 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command == "reproduce":
-        from .experiments.reproduce import reproduce
-
-        reproduce(args.out, duration=args.duration, dt=args.dt, quiet=args.quiet)
-        return 0
-    if args.command == "train":
-        return _train(args, argv)
-    if args.command == "simulate":
-        return _simulate(args)
     if args.command in ("benchmark", "robustness"):
-        return _benchmark(args, argv)
+        return _benchmark(args, argv)  # reports its own errors
+    try:
+        if args.command == "reproduce":
+            from .experiments.reproduce import reproduce
+
+            reproduce(args.out, duration=args.duration, dt=args.dt, quiet=args.quiet)
+            return 0
+        if args.command == "train":
+            return _train(args, argv)
+        if args.command == "simulate":
+            return _simulate(args)
+    except (ValueError, TypeError, OSError, ImportError) as exc:
+        # bad input (a scenario key, a path, a missing extra): one line, not a traceback
+        print(f"auv-coord {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     raise AssertionError(f"unhandled command {args.command}")  # argparse guarantees
 
 

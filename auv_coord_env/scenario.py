@@ -70,7 +70,9 @@ _FORBIDDEN = {
 }
 
 #: Scripted controllers of ``auv-coord simulate`` (names of ``baselines.make_policy``).
-CONTROLLERS = ("smc", "asmc", "pid")
+#: Scripted controllers of ``simulate``: the paper's sgn laws, the same with the
+#: boundary layer phi = k dt (``docs/reproduction.md``), and the cascaded PID.
+CONTROLLERS = ("smc", "asmc", "smc-bl", "asmc-bl", "pid")
 
 _SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -107,8 +109,14 @@ def scenario_path(spec: str | PathLike) -> Path:
     if not isinstance(spec, (str, PathLike)):
         raise TypeError(f"scenario: expected a file path or a scenario name, got {spec!r}")
     path = Path(spec)
-    if path.exists() or path.suffix or path.parent != Path("."):
+    if path.is_dir():
+        raise IsADirectoryError(f"scenario: {str(spec)!r} is a directory, expected a YAML or "
+                                f"JSON file or a shipped scenario name {list_scenarios()}")
+    if path.exists():
         return path
+    if path.suffix or path.parent != Path("."):
+        raise FileNotFoundError(f"scenario: no file {str(spec)!r}; shipped scenarios: "
+                                f"{list_scenarios()}")
     shipped = SCENARIO_DIR / f"{spec}.yaml"
     if shipped.exists():
         return shipped
@@ -222,7 +230,8 @@ def run_scenario(
     scenario
         A :class:`Scenario`, a file or a shipped scenario's name.
     controller
-        ``"smc"``, ``"asmc"`` or ``"pid"``.
+        One of :data:`CONTROLLERS` (``"smc-bl"``/``"asmc-bl"``: boundary layer
+        ``phi = k dt``; a ``smc=`` gains keyword overrides it).
     seed
         Seed of the episode's generator (default: the file's ``seed``, else 0).
     duration
@@ -256,7 +265,12 @@ def run_scenario(
     if seed is None:
         seed = 0 if sc.seed is None else sc.seed
     core = FleetCore(cfg, n_worlds=1)
-    policy = make_policy(controller, core, **policy_kwargs)
+    if controller.endswith("-bl"):
+        from .control.smc import SMCGains
+
+        # phi = k dt: the narrowest layer whose one-step switching term does not overshoot
+        policy_kwargs.setdefault("smc", SMCGains(boundary_layer=SMCGains().k * core.dt))
+    policy = make_policy(controller.removesuffix("-bl"), core, **policy_kwargs)
     snap = core.reset(np.random.default_rng(seed))
     policy.reset()
     limit = core.rudder_limit
@@ -351,43 +365,11 @@ def simulate_scenario(
         "episode": episode,
     }
     (out / "metrics.json").write_text(json.dumps(doc, indent=2))
-    _plot(controller, traj, out)
+    rep.plot_figures({controller: traj}, out)  # one column: this controller
     if not quiet:
         print(rep.format_table({controller: result}))
         print(f"\nwrote {out / 'metrics.json'} and fig4..fig9 PNGs")
     return doc
-
-
-def _plot(controller: str, traj: Trajectory, out: Path) -> None:
-    """Figures 4-9 with ``reproduce``'s plotting; its grid knows smc / asmc only."""
-    from .experiments import reproduce as rep
-
-    if controller in ("smc", "asmc"):
-        rep.plot_figures({controller: traj}, out)
-        return
-    # One panel per figure, with reproduce's figure definitions (FIGURES).
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    for fname, title, ylabel, signal in rep.FIGURES:
-        fig, ax = plt.subplots(figsize=(6, 3.4))
-        y = signal(traj)
-        for i in range(y.shape[1]):
-            ax.plot(traj.t, y[:, i], lw=0.9, label=f"AUV {i + 1}")
-        if fname == "fig4_depth":
-            ax.plot(traj.t, traj.desired_depth, "k--", lw=0.8, label="desired z_d")
-            ax.invert_yaxis()
-        ax.set_title(controller.upper(), fontsize=10)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
-        fig.suptitle(title)
-        fig.tight_layout()
-        fig.savefig(out / f"{fname}.png", dpi=110)
-        plt.close(fig)
 
 
 def _plain(value: Any) -> Any:

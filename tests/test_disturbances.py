@@ -410,6 +410,13 @@ def test_mismatch_samples_within_bounds_and_give_per_vehicle_plants():
     assert list(mm.sample(PAPER_AUV, np.random.default_rng(13), (4, 5)).ravel()) != flat
 
 
+def test_mismatch_refuses_a_z_g_bound_that_could_make_the_vehicle_top_heavy():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match=r"z_g: the bound must be < z_g - z_b = 0.03 m"):
+        ModelMismatch(z_g=0.03).sample(PAPER_AUV, rng, (2,))
+    assert all(v.z_g > 0 for v in ModelMismatch(z_g=0.029).sample(PAPER_AUV, rng, (50,)))
+
+
 def test_mismatch_zero_bounds_are_nominal_and_draw_nothing():
     rng = np.random.default_rng(14)
     before = rng.bit_generator.state

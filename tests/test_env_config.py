@@ -88,6 +88,8 @@ def test_unknown_keys_raise_type_error_naming_them():
         ({"vehicle": "submarine"}, r"vehicle: unknown preset 'submarine'"),
         ({"vehicle": ["paper", "paper"]}, r"vehicle: a list needs one entry per vehicle \(3\)"),
         ({"desired_depth": [[0, 10], [0, 20]]}, r"desired_depth: .*strictly increasing"),
+        ({"desired_depth": -5.0}, r"desired_depth: every depth must be in \[0, max_depth=100\]"),
+        ({"desired_depth": [[0, 10], [50, 150]]}, r"desired_depth: .*got \[10.0, 150.0\]"),
         ({"along_track_spacing": -1.0}, r"along_track_spacing: .*>= 0 m"),
     ],
 )

@@ -165,6 +165,22 @@ def test_disconnection_and_isolation_are_reported_and_the_vehicle_holds():
             assert s[0, lay.SLOT_DEPTH] == e.core.x[0, 0, Z]
 
 
+def test_fleet_gym_env_reports_disconnection_as_the_parallel_env():
+    import gymnasium
+
+    topo = [[1.0, {"remove": [[2, 1]]}], [2.0, "figure1"]]
+    e = gymnasium.make("auv_coord_env/FleetDepthControl-v0", topology=topo, episode_steps=60)
+    _, info = e.reset(seed=0)
+    assert info["disconnected"].tolist() == [False] * 3 and info["isolated"].dtype == bool
+    for k in range(1, 45):
+        _, _, _, _, info = e.step(np.zeros(e.action_space.shape))
+        out = 20 <= k < 40
+        assert info["disconnected"].tolist() == [False, out, False], k
+        assert info["isolated"].tolist() == [False, out, False], k
+    plain = gymnasium.make("auv_coord_env/FleetDepthControl-v0")
+    assert "disconnected" not in plain.reset(seed=0)[1]  # no faults: no network status
+
+
 def test_markov_link_failures_report_disconnection():
     e = parallel_env(preset="chain5", topology={"p_fail": 0.2, "p_recover": 0.2},
                      episode_steps=200)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import event, find, given, settings
 from hypothesis import strategies as st
 
 from auv_coord_env.graph import (
@@ -101,9 +101,19 @@ def test_acyclic_inverse_is_neumann_sum(adj: np.ndarray) -> None:
     nilpotent = not np.any(np.linalg.matrix_power(a, n + 1))
     # A is nilpotent exactly when its support has no directed cycle
     assert g.is_acyclic == nilpotent
+    event(f"acyclic={g.is_acyclic}")  # `pytest --hypothesis-show-statistics`: both occur
     if g.is_acyclic:
         neumann = sum(np.linalg.matrix_power(a, k) for k in range(n + 1))
         assert np.allclose(g.normalized_laplacian_inverse, neumann, rtol=0, atol=1e-12)
+
+
+def test_the_graph_strategy_yields_acyclic_and_cyclic_graphs() -> None:
+    # the Neumann-sum property above is only meaningful if acyclic graphs are drawn
+    # (hypothesis.find raises NoSuchExample when the strategy never produces one)
+    for acyclic in (True, False):
+        adj = find(valid_adjacency(), lambda a, want=acyclic: CommGraph(a).is_acyclic == want,
+                   settings=settings(database=None, max_examples=500))
+        assert CommGraph(adj).is_acyclic == acyclic
 
 
 @PROPERTY

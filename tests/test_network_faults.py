@@ -108,6 +108,49 @@ def test_delay_shifts_received_data_by_exactly_k_steps(k):
         assert np.all(inbox.leader_depth[:, 0] == 10.0 * s)
 
 
+def test_per_link_delay_shifts_each_link_by_its_own_steps():
+    b, n = 2, 3
+    adj = complete(n).adjacency.copy()
+    adj[1:, 0] = 1.0  # every follower hears every other one and v0
+    graph = CommGraph(adj)
+    table = np.zeros((n + 1, n + 1), dtype=int)
+    table[1, 2], table[1, 3], table[3, 1] = 2, 5, 1  # links 2->1, 3->1, 1->3
+    table[2, 0] = 3  # the leader link 0->2 (needs leader_faults)
+    net = Network(graph, faults=LinkFaults(delay_steps=1, link_delay_steps=table.tolist(),
+                                           leader_faults=True), dt=DT, batch_shape=(b,))
+    assert net.faults.max_delay_steps == 6
+    net.reset(np.random.default_rng(0))
+    src = sender_of(net)
+    world = np.arange(b)[:, None]
+    for s, inbox in run(net, 12, b):
+        for i in range(n):
+            for k in range(src.shape[1]):
+                j = src[i, k]
+                if j < 0:
+                    continue
+                sent = max(s - 1 - table[i + 1, j + 1], 0)  # step-0 handshake before
+                want = sent + 100.0 * j + 1000.0 * world[:, 0]
+                assert np.array_equal(inbox.depth[:, i, k], want), (s, i, j)
+                assert np.allclose(inbox.age[:, i, k], (s - sent) * DT, atol=1e-12)
+        for i in range(n):
+            sent = max(s - 1 - table[i + 1, 0], 0)
+            assert np.all(inbox.leader_depth[:, i] == 10.0 * sent), (s, i)
+
+
+def test_per_link_delay_is_validated():
+    with pytest.raises(ValueError, match="link_delay_steps: must be a square"):
+        LinkFaults(link_delay_steps=[[0, 1], [0]])
+    with pytest.raises(ValueError, match=r"link_delay_steps\[1\]\[0\]: must be an integer >= 0"):
+        LinkFaults(link_delay_steps=[[0, 0], [-1, 0]])
+    with pytest.raises(ValueError, match="column 0.*leader_faults"):
+        LinkFaults(link_delay_steps=[[0, 0], [2, 0]])
+    with pytest.raises(ValueError, match="faults.link_delay_steps: has shape"):
+        Network(figure1(), faults=LinkFaults(link_delay_steps=[[0, 0], [0, 0]]), dt=DT)
+    f = LinkFaults(link_delay_steps=np.zeros((4, 4), dtype=int))
+    assert f.link_delay_steps == ((0,) * 4,) * 4 and f.max_delay_steps == 0
+    assert f == LinkFaults(link_delay_steps=[[0] * 4] * 4)  # hashable, comparable
+
+
 def test_delay_without_handshake_leaves_slots_invalid_until_first_arrival():
     k = 2
     net = Network(figure1(), faults=LinkFaults(delay_steps=k, initial_handshake=False), dt=DT)

@@ -324,3 +324,16 @@ def test_class_accepts_an_envconfig_and_human_mode_is_headless_safe():
         h.reset(seed=0)
         assert h.render() is None
     h.close()
+
+
+def test_missing_envs_extra_gives_an_install_hint(monkeypatch):
+    import sys
+
+    import auv_coord_env
+    import auv_coord_env.envs
+
+    monkeypatch.delitem(sys.modules, "auv_coord_env.envs.pettingzoo_env", raising=False)
+    monkeypatch.delattr(auv_coord_env.envs, "pettingzoo_env", raising=False)
+    monkeypatch.setitem(sys.modules, "pettingzoo", None)  # import of it raises ImportError
+    with pytest.raises(ImportError, match=r"need the 'envs' extra .*pip install"):
+        auv_coord_env.parallel_env(preset="paper")

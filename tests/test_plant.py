@@ -513,6 +513,11 @@ def test_step_rejects_bad_arguments(kwargs: dict, name: str) -> None:
         step(level(), np.array(0.0), np.array(0.0), P, args["dt"], args["substeps"])
 
 
+def test_step_rejects_a_state_of_the_wrong_shape() -> None:
+    with pytest.raises(ValueError, match=r"x: expected a state of shape \(\.\.\., 6\)"):
+        step(np.zeros((3, 5)), np.zeros(3), np.zeros(3), P, 0.05, 2)
+
+
 # ------------------------------------------------------------ external force
 def test_external_force_enters_through_the_inverse_mass_matrix() -> None:
     x = np.array([U0, 0.1, 0.03, 0.0, 10.0, 0.1])

@@ -81,3 +81,16 @@ def test_the_plant_is_not_the_controllers_model():
     assert true.a1 == pytest.approx(1.2 * nominal.a1)
     assert true.a5 != 0.0 and nominal.a5 == 0.0
     assert math.isclose(plant.x_g, 0.01)
+
+
+def test_distributed_surface_adaptation_removes_the_steady_state_error():
+    # The truly distributed variant of (65): sigma_i = s_i (own surface) instead of
+    # (L^-1 S)_i.  Under the stated model error it must still beat the fixed-gain SMC.
+    setup = PaperSetup()
+    bl = dataclasses.replace(setup.smc, boundary_layer=setup.boundary_layer)
+    s = dataclasses.replace(setup, smc=bl, adaptation=AdaptationGains(adaptation_signal="surface"))
+    runs = run_paper(s)
+    err = {k: np.abs(runs[k].depth[-1] - 20.0).max() for k in ("smc", "asmc")}
+    assert err["asmc"] < 0.1, err
+    assert err["smc"] > 0.2, err  # the model error leaves SMC off depth: a real comparison
+    assert np.all(np.abs(runs["asmc"].rudder) <= PAPER_AUV.rudder_limit + 1e-12)

@@ -219,3 +219,27 @@ def test_simulate_cli_writes_the_figures_and_metrics_of_reproduce(tmp_path, caps
     assert all((out2 / f"{f}.png").exists() for f, *_ in FIGURES)
     with pytest.raises(SystemExit):
         main(["simulate", "--scenario", str(paper), "--controller", "lqr", "--out", str(out)])
+
+
+def test_simulate_boundary_layer_controller_and_one_line_errors(tmp_path, capsys):
+    from auv_coord_env.cli import main
+
+    out = tmp_path / "bl"
+    assert main(["simulate", "--scenario", "paper", "--controller", "asmc-bl", "--out",
+                 str(out), "--duration", "2", "--quiet"]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert "asmc-bl" in doc and doc["asmc-bl"]["max_abs_rudder_deg"] <= 15.0 + 1e-9
+    capsys.readouterr()
+    # a missing file, a directory and a bad key: exit 2 and one line naming the problem
+    for scen, pattern in ((str(tmp_path / "nope.yaml"), "scenario: no file"),
+                          (str(tmp_path), "is a directory")):
+        assert main(["simulate", "--scenario", scen, "--controller", "smc", "--out",
+                     str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("auv-coord simulate: error: ") and pattern in err
+        assert len(err.splitlines()) == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("control_dt: -1\n")
+    assert main(["simulate", "--scenario", str(bad), "--controller", "smc", "--out",
+                 str(out)]) == 2
+    assert "control_dt" in capsys.readouterr().err

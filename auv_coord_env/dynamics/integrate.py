@@ -90,6 +90,11 @@ def step(
         raise ValueError(f"dt: must be a finite control step > 0 s, got {dt!r}")
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
         raise ValueError(f"substeps: must be an integer >= 1, got {substeps!r}")
+    if np.shape(x)[-1:] != (6,):
+        raise ValueError(f"x: expected a state of shape (..., 6) [u, w, q, x, z, theta], got "
+                         f"shape {np.shape(x)}")
+    # A NaN command is passed through on purpose: the envs check actions and name the
+    # agent; a NaN that reaches the plant makes the state non-finite (a terminal event).
     h = dt / substeps
     for k in range(substeps):
         rudder = actuate(rudder, command, params, h)

@@ -567,6 +567,12 @@ class EnvConfig:
             setf(self, "desired_depth", DepthSchedule.parse(self.desired_depth))
         except ValueError as exc:
             raise ValueError(f"desired_depth: invalid value {self.desired_depth!r}: {exc}") from exc
+        zd = np.asarray(self.desired_depth.depths)  # type: ignore[union-attr]
+        if zd.min() < 0.0 or zd.max() > self.max_depth:
+            raise ValueError(
+                f"desired_depth: every depth must be in [0, max_depth={self.max_depth:g}] m "
+                f"(z is positive down; above 0 is out of the water), got {zd.tolist()}"
+            )
 
         # initial depths: exactly one of the two forms
         fixed, span = self.initial_depths, self.initial_depth_range
@@ -779,6 +785,8 @@ def _scenario_keys(path: object) -> dict[str, Any]:
 
 def _link_faults_to_plain(f: LinkFaults) -> dict[str, Any]:
     out = {k.name: getattr(f, k.name) for k in dataclasses.fields(f)}
+    if out["link_delay_steps"] is not None:  # plain lists for YAML/JSON
+        out["link_delay_steps"] = [list(row) for row in out["link_delay_steps"]]
     ge = out["gilbert_elliott"]
     if ge is not None:
         out["gilbert_elliott"] = {k.name: getattr(ge, k.name) for k in dataclasses.fields(ge)}

@@ -188,7 +188,11 @@ class DepthControlEnv(_OneWorldEnv):
 
     def _check(self, cfg: EnvConfig) -> None:
         if cfg.n_vehicles != 1:
-            raise ValueError(f"n_vehicles: DepthControlEnv has one vehicle, got {cfg.n_vehicles}")
+            raise ValueError(
+                f"n_vehicles: DepthControlEnv has one vehicle, got {cfg.n_vehicles} (from "
+                f"the config or scenario); for a fleet use auv_coord_env/FleetDepthControl-v0 "
+                f"or parallel_env(...)"
+            )
 
     def _obs(self, snap: Snapshot) -> np.ndarray:
         return snap.obs[0, 0]
@@ -272,7 +276,8 @@ def fleet_info(snap: Snapshot, world: int | None = None) -> dict[str, Any]:
     ``termination_reason`` None or a name.  ``world=None`` (the vector env): the
     same keys batched over worlds, (B, N) / (B,) arrays (``termination_reason``
     an object array), each top-level key with its ``"_key"`` mask (all True),
-    as Gymnasium's vector envs do.
+    as Gymnasium's vector envs do.  With communication faults also
+    ``disconnected`` and ``isolated`` (bool per vehicle), as the PettingZoo infos.
     """
     w = slice(None) if world is None else world
     if isinstance(snap, StepResult):
@@ -293,6 +298,9 @@ def fleet_info(snap: Snapshot, world: int | None = None) -> dict[str, Any]:
         "agent_rewards": agent_rewards,
         "termination_reason": reasons[0] if world is not None else reasons,
     }
+    if snap.disconnected is not None:  # communication faults configured
+        info["disconnected"] = snap.disconnected[w].copy()
+        info["isolated"] = snap.isolated[w].copy()  # type: ignore[index]
     if world is None:
         n_worlds = snap.t.shape[0]
         for key in list(info):

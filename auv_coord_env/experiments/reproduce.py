@@ -148,6 +148,9 @@ LABELS = {
     "asmc": "Adaptive SMC (paper gains, sgn)",
     "smc_boundary_layer": "SMC, boundary layer",
     "asmc_boundary_layer": "Adaptive SMC, boundary layer",
+    "smc-bl": "SMC, boundary layer",
+    "asmc-bl": "Adaptive SMC, boundary layer",
+    "pid": "Cascaded PID",
 }
 
 FIGURES = (
@@ -171,11 +174,13 @@ def plot_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
 
     grid = [["smc", "asmc"], ["smc_boundary_layer", "asmc_boundary_layer"]]
     grid = [[k for k in row if k in runs] for row in grid]
-    grid = [row for row in grid if row]
+    grid = [row for row in grid if row] or [[k] for k in runs]  # other runs: one column
+    ncols = max(len(row) for row in grid)
     paths = []
     for fname, title, ylabel, signal in FIGURES:
         fig, axes = plt.subplots(
-            len(grid), 2, figsize=(11, 3.4 * len(grid)), sharex=True, sharey="row", squeeze=False
+            len(grid), ncols, figsize=(5.5 * ncols + 0.5, 3.4 * len(grid)), sharex=True,
+            sharey="row", squeeze=False,
         )
         for r, row in enumerate(grid):
             for c, key in enumerate(row):

@@ -84,7 +84,9 @@ class ModelMismatch:
         Stored as a sorted tuple of ``(field, r)`` pairs (hashable, immutable).
     x_g, z_g
         Absolute bounds [m] on the centre of gravity (x_g ahead of, z_g below
-        the centre of buoyancy), in [0, 1e3).
+        the centre of buoyancy), in [0, 1e3); at :meth:`sample`, ``z_g`` must
+        also be below the nominal ``z_g - z_b`` (a drawn vehicle stays
+        bottom-heavy), else ``ValueError``.
     buoyancy
         Absolute bound [N] on the buoyancy, in [0, 1e9).
     """
@@ -165,6 +167,13 @@ class ModelMismatch:
         shape = tuple(int(n) for n in shape)
         if any(n < 0 for n in shape):
             raise ValueError(f"shape: sizes must be >= 0, got {shape}")
+        # A mismatch perturbs a vehicle; it must not turn it top-heavy (z_g <= z_b
+        # flips the sign of the restoring moment: a different, unstable vehicle).
+        if self.z_g > 0 and vehicle.z_g - self.z_g <= vehicle.z_b:
+            raise ValueError(
+                f"z_g: the bound must be < z_g - z_b = {vehicle.z_g - vehicle.z_b:g} m of the "
+                f"nominal vehicle (so every drawn vehicle stays bottom-heavy), got {self.z_g:g} m"
+            )
         out = np.empty(shape, dtype=object)
         values: dict[str, np.ndarray] = {}
         for name, r in self.relative:  # type: ignore[misc]

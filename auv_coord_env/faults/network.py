@@ -59,11 +59,12 @@ Semantics (in the order they are applied at every step ``n``)
    ``(p_gb loss_in_bad + p_bg loss_in_good) / (p_gb + p_bg)`` and, with
    ``loss_in_bad = 1, loss_in_good = 0``, a burst lasts ``1 / p_bg`` steps on
    average (:class:`GilbertElliott`).  A lost packet never arrives.
-4. **Delay.**  A packet sent at step ``n`` on a link arrives at step
-   ``n + delay_steps + J`` with ``J`` uniform in ``{0, .., delay_jitter_steps}``
-   drawn per packet and link; delay 0 arrives in the same step (as the ideal
-   delivery).  Packets live in a ring buffer of ``delay_steps +
-   delay_jitter_steps + 1`` send steps per world.  With jitter packets may
+4. **Delay.**  A packet sent at step ``n`` on link ``j -> i`` arrives at step
+   ``n + delay_steps + D_ij + J`` with ``D_ij = link_delay_steps[i][j]`` the
+   link's own fixed delay (0 when ``link_delay_steps`` is None) and ``J``
+   uniform in ``{0, .., delay_jitter_steps}`` drawn per packet and link; delay
+   0 arrives in the same step (as the ideal delivery).  Packets live in a ring
+   buffer of ``max_delay_steps + 1`` send steps per world.  With jitter packets may
    arrive out of order: the receiver keeps the NEWEST by send time, a late
    older packet is dropped.
 5. **Hold.**  A receiver holds the last (newest) packet from each link
@@ -161,6 +162,27 @@ def _int_param(value: object, name: str, minimum: int, maximum: int | None = Non
     return int(v)
 
 
+def _link_delay_table(value: object) -> tuple[tuple[int, ...], ...] | None:
+    """``link_delay_steps`` as a tuple of tuples of ints >= 0 (square), or None."""
+    if value is None:
+        return None
+    name = "link_delay_steps"
+    try:
+        rows = [list(r) for r in value]  # type: ignore[union-attr]
+    except TypeError:
+        raise TypeError(f"{name}: must be None or a square table (list of lists) of "
+                        f"integers >= 0, got {value!r}") from None
+    n = len(rows)
+    if n < 2 or any(len(r) != n for r in rows):
+        raise ValueError(f"{name}: must be a square (N+1) x (N+1) table with N >= 1 "
+                         f"(row = receiver, column = sender, node 0 = v0), got row lengths "
+                         f"{[len(r) for r in rows]}")
+    return tuple(
+        tuple(_int_param(v, f"{name}[{i}][{j}]", 0, _MAX_DELAY_STEPS) for j, v in enumerate(r))
+        for i, r in enumerate(rows)
+    )
+
+
 def _prob_param(value: object, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name}: must be a probability (a float in [0, 1]), got {value!r}")
@@ -225,6 +247,10 @@ class LinkFaults:
 
     delay_steps [steps]: fixed delay of every packet, integer >= 0.
     delay_jitter_steps [steps]: extra delay per packet, uniform in [0, jitter], integer >= 0.
+    link_delay_steps [steps]: None, or a square (N+1) x (N+1) table of integers >= 0
+        (row = receiver i, column = sender j, node 0 = v0, as ``A*``): the extra fixed
+        delay of link j -> i, added to ``delay_steps``.  Column 0 (links from v0)
+        must be 0 unless ``leader_faults``.  Stored as a tuple of tuples.
     loss_probability: independent (Bernoulli) loss per packet, in [0, 1].
     gilbert_elliott: bursty loss, a :class:`GilbertElliott` or None.
     message_period_steps [steps]: a vehicle transmits every k-th step, integer >= 1.
@@ -239,6 +265,7 @@ class LinkFaults:
 
     delay_steps: int = 0
     delay_jitter_steps: int = 0
+    link_delay_steps: tuple[tuple[int, ...], ...] | None = None
     loss_probability: float = 0.0
     gilbert_elliott: GilbertElliott | None = None
     message_period_steps: int = 1
@@ -256,9 +283,17 @@ class LinkFaults:
             "delay_jitter_steps",
             _int_param(self.delay_jitter_steps, "delay_jitter_steps", 0, _MAX_DELAY_STEPS),
         )
+        set_(self, "link_delay_steps", _link_delay_table(self.link_delay_steps))
+        if self.link_delay_steps is not None and not self.leader_faults \
+                and any(row[0] for row in self.link_delay_steps):
+            raise ValueError(
+                "link_delay_steps: column 0 (the links from v0) must be 0 unless "
+                "leader_faults is true (the leader links are ideal by default)"
+            )
         if self.max_delay_steps > _MAX_DELAY_STEPS:
             raise ValueError(
-                f"delay_steps + delay_jitter_steps: must be <= {_MAX_DELAY_STEPS}, "
+                f"delay_steps + delay_jitter_steps + max(link_delay_steps): must be <= "
+                f"{_MAX_DELAY_STEPS}, "
                 f"got {self.max_delay_steps}"
             )
         set_(self, "loss_probability", _prob_param(self.loss_probability, "loss_probability"))
@@ -287,8 +322,10 @@ class LinkFaults:
 
     @property
     def max_delay_steps(self) -> int:
-        """Largest delay a packet can have, ``delay_steps + delay_jitter_steps``."""
-        return self.delay_steps + self.delay_jitter_steps
+        """Largest delay a packet can have: ``delay_steps + delay_jitter_steps`` plus the
+        largest entry of ``link_delay_steps``."""
+        extra = 0 if self.link_delay_steps is None else max(map(max, self.link_delay_steps))
+        return self.delay_steps + self.delay_jitter_steps + extra
 
     @property
     def lossy(self) -> bool:
@@ -522,6 +559,18 @@ class Network:
         self._exists = src >= 0  # (N, K)
         self._src0 = np.where(self._exists, src, 0)
         self._switch_times = np.array([t for t, _ in topology.switches], dtype=float)
+        # each link's own fixed delay in slot layout (N*K,) and for the leader links (N,)
+        self._fol_link_delay = self._lead_link_delay = None
+        if faults.link_delay_steps is not None:
+            table = np.array(faults.link_delay_steps, dtype=np.int64)
+            if table.shape != graph.adjacency.shape:
+                raise ValueError(
+                    f"faults.link_delay_steps: has shape {table.shape}, expected "
+                    f"{graph.adjacency.shape} (N+1 = {n + 1} nodes, node 0 = v0)"
+                )
+            rows = np.arange(1, n + 1)[:, None]
+            self._fol_link_delay = np.where(self._exists, table[rows, self._src0 + 1], 0).ravel()
+            self._lead_link_delay = table[1:, 0].copy()
         # raw A* entries in slot layout per graph (index 0: the base graph)
         rows = np.arange(1, n + 1)[:, None]
         stack = np.stack(adjs)  # (G, N+1, N+1)
@@ -853,6 +902,9 @@ class Network:
         """Arrival step per link (B, L) for packets ``sent`` this step; draws jitter and loss."""
         f, step = self.faults, self._step
         delay = np.full(sent.shape, f.delay_steps, dtype=np.int64)
+        per_link = self._fol_link_delay if offset == 0 else self._lead_link_delay
+        if per_link is not None:
+            delay += per_link
         if f.delay_jitter_steps:
             delay += rng.integers(0, f.delay_jitter_steps + 1, size=sent.shape)
         if f.lossy:

@@ -19,7 +19,7 @@ link_faults:
   loss_probability: 0.1
   max_age: 5.0                # [s] data older than this are not used
 topology:
-  schedule:                   # 100-130 s: vehicles 14 and 17 lose the leader (row 0 = v0)
+  schedule:                   # 100-130 s: vehicles 14 and 17 lose the leader (node 0 = v0)
     - [100.0, {remove: [[14, 0], [17, 0]]}]
     - [130.0, {preset: random_tree, seed: 20, leader_links: 3, extra_edges: 20}]
   p_fail: 0.001               # and, on top, every link fails: down ~2 % of the time ...
