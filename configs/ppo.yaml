@@ -10,7 +10,7 @@
 # Multi-agent env, one policy shared by the N agents (SharedPolicyVecEnv):
 # n_envs = worlds B, so a rollout holds n_envs * N * n_steps samples.
 auv_coord_v0:
-  n_timesteps: 3.0e6
+  n_timesteps: 3.4e7                 # the shipped model (baselines/models/ppo_paper): 17 min, 1 core
   policy: MlpPolicy
   n_envs: 16
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
@@ -20,7 +20,7 @@ auv_coord_v0:
   n_steps: 256
   batch_size: 2048
   n_epochs: 5
-  learning_rate: 3.0e-4
+  learning_rate: lin_3e-4            # linear decay to 0 over n_timesteps
   gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
@@ -30,7 +30,7 @@ auv_coord_v0:
   policy_kwargs:
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: tanh
-    log_std_init: -1.0
+    log_std_init: -1.5                # initial rudder noise std exp(-1.5) * 15 deg = 3.3 deg
 
 auv_coord_env/DepthControl-v0:
   n_timesteps: 1.0e6

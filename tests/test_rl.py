@@ -299,15 +299,19 @@ def test_shipped_model_acts_on_the_paper_env():
             assert env.action_space(agent).contains(a)
         obs, _, terms, truncs, _ = env.step(actions)
         assert not any(terms.values())
-    # batched call on (B, N, obs_dim) agrees with the per-agent dict call
+    # batched call on (B, N, obs_dim) agrees with the per-agent dict call, up to float32
+    # rounding (torch's matmul is not bit-identical across batch sizes: 6 rows vs 3)
     batch = np.stack([np.stack([obs[a] for a in env.possible_agents])] * 2)
-    np.testing.assert_array_equal(pol(batch)[1], np.stack(list(pol.act(obs).values())))
+    np.testing.assert_allclose(pol(batch)[1], np.stack(list(pol.act(obs).values())),
+                               rtol=0, atol=1e-6)
 
 
 @pytest.mark.slow
 def test_short_paper_training_survives_the_paper_episode(tmp_path):
-    """~1 minute of PPO with the shipped config flies the whole 300 s paper episode."""
-    res = rl.train("ppo", MA, 1_000_000, 0, tmp_path / "paper", progress_bar=False,
+    """8 M steps (3-4 minutes on one core) of PPO with the shipped config fly the whole 300 s
+    paper episode.  (With seed 0, 1 M and 4 M steps are not enough: the paper episode ends
+    early, at max_pitch / surface.)"""
+    res = rl.train("ppo", MA, 8_000_000, 0, tmp_path / "paper", progress_bar=False,
                    tensorboard=False)
     assert res.eval["termination_reason"] is None and res.eval["duration"] == 300.0
     assert res.eval["max_abs_rudder_deg"] <= 15.0 + 1e-9

@@ -1,0 +1,15 @@
+env_kwargs:
+  preset: paper
+depth_iae: 1028.5517938344522
+depth_iae_per_vehicle:
+- 263.9852663565654
+- 288.6912618188053
+- 475.87526565908144
+max_abs_rudder_deg: 11.32190555334091
+max_abs_action0: 0.7547937035560608
+final_abs_depth_error:
+- 0.6594886158380859
+- 0.8183503599612472
+- 1.2607431495704695
+duration: 300.0
+termination_reason: null

@@ -1,0 +1,35 @@
+algo: ppo
+env: auv_coord_v0
+seed: 0
+num_timesteps: 34000896
+timesteps_this_run: 34000896
+wall_time_s: 1003.389
+wall_time_this_run_s: 1003.389
+resumed_from: null
+started_utc: '2026-12-15T16:06:56+00:00'
+n_threads: 1
+cpu_count: 2
+versions:
+  python: 3.11.7
+  numpy: 2.4.6
+  torch: 2.13.0+cpu
+  stable-baselines3: 2.9.2
+  gymnasium: 1.4.0
+  pettingzoo: 1.28.0
+  auv-coord-env: 0.1.0
+command:
+- auv-coord
+- train
+- --algo
+- ppo
+- --env
+- auv_coord_v0
+- --timesteps
+- '34000000'
+- --seed
+- '0'
+- --out
+- runs/ppo_paper_final
+- --no-progress-bar
+- --eval-freq
+- '4000000'
