@@ -178,8 +178,9 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                         "directory or model zip) (default: the five scripted ones)")
     common.add_argument("--scenarios", default="paper",
                         help="comma-separated: paper (initial depths in [5, 15] m), paper_fixed "
-                        "(10/12/8 m), paper_uncertain, an env preset (chain5, single), a "
-                        "shipped scenario name or a scenario file (default paper)")
+                        "(10/12/8 m), paper_uncertain, paper_faults (paper with the faults of "
+                        "chain5_faults.yaml), an env preset (chain5, single), a shipped "
+                        "scenario name or a scenario file (default paper)")
     common.add_argument("--episodes", type=_timesteps, default=10, metavar="K",
                         help="episodes per scenario (and condition) (default 10)")
     common.add_argument("--seed", type=_nonnegative_int, default=0, metavar="S",
@@ -206,8 +207,8 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                     help="episodes drawn in the depth figures (default 1)")
     rb = sub.add_parser(
         "robustness", parents=[common],
-        help="sweep packet loss, delay and switching topologies: robustness.csv, robustness.md, "
-        "figures",
+        help="sweep packet loss, delay and switching topologies: depth IAE, its ratio to the "
+        "fault-free episode and success rate in robustness.csv, robustness.md, figures",
         description="Fly every policy under communication faults (follower links; the leader "
         "link stays ideal): packet loss, delay, Markov link failures and a topology schedule, K "
         "episodes per level with the same initial depths at every level. Writes "
@@ -222,7 +223,8 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                     help="long-run link availability of the Markov link failures, mean outage "
                     "2 s (default 1,0.9,0.7,0.5)")
     rb.add_argument("--no-schedule", action="store_true",
-                    help="leave out the deterministic topology schedule")
+                    help="leave out the two deterministic topology conditions (the switching "
+                    "schedule chain/star during the descent, and the isolation of vehicle 2)")
 
 
 def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:

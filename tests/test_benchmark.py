@@ -38,6 +38,7 @@ def test_a_row_for_every_policy_scenario_and_episode(run):
         assert r["steps"] == round(DURATION / 0.05) and r["duration_s"] == DURATION
         assert r["success"] in (0, 1) and r["settled"] in (0, 1) and r["terminated"] in (0, 1)
     for name in ("summary.md", "summary.json", "depth_paper.png", "depth_chain5.png",
+                 "depth_overlay_paper.png", "depth_overlay_chain5.png",
                  *(f"bar_{m.column}.png" for m in bm.METRICS)):
         assert (out / name).stat().st_size > 0, name
     md = (out / "summary.md").read_text()
@@ -243,7 +244,10 @@ def test_robustness_sweep(tmp_path):
     cfg = bm.resolve_scenario("paper").config
     conds = rb.conditions(cfg, **levels)
     assert [c.label for c in conds] == ["none", "loss=0.5", "delay=1s", "markov up=0.5",
-                                        "schedule"]
+                                        "schedule", "isolation"]
+    (t0, cut), (t1, back) = conds[5].keys["topology"]["schedule"]
+    assert (t0, t1) == (10.0, 60.0) and not any(cut[2]) and back[2][1] == 1.0
+    assert [g for _, g in conds[4].keys["topology"]["schedule"]][:2] == ["chain", "star"]
     assert conds[2].keys["link_faults"] == {"delay_steps": 20}
     p_rec = conds[3].keys["topology"]["p_recover"]
     p_fail = conds[3].keys["topology"]["p_fail"]
@@ -252,6 +256,29 @@ def test_robustness_sweep(tmp_path):
     result = rb.run_robustness(["smc-bl", "pid"], ["paper"], episodes=2, duration=6.0,
                                out=tmp_path, **levels)
     assert len(result.rows) == 2 * len(conds) * 2
+    csv_rows = rb.read_robustness(tmp_path / "robustness.csv")  # one row per policy x level x ep
+    assert sorted((r["policy"], r["condition"], r["episode"]) for r in csv_rows) == sorted(
+        (p, c.label, e) for p in ("smc-bl", "pid") for c in conds for e in range(2))
+    # the summary is mean_ci of the CSV column, per (condition, policy)
+    for s in result.summary:
+        mine = [r["depth_iae_m_s"] for r in csv_rows
+                if r["condition"] == s["condition"] and r["policy"] == s["policy"]]
+        assert s["n"] == 2 and s["depth_iae_m_s_mean"] == pytest.approx(
+            metrics.mean_ci(mine).mean, rel=1e-12)
+    # the faults are applied: a 1 s delay changes the followers' trajectories
+    iae = {(r["policy"], r["condition"], r["episode"]): r["depth_iae_m_s"] for r in csv_rows}
+    for (pol, cond, e), v in iae.items():  # the paired ratio, by hand
+        assert next(r for r in csv_rows if (r["policy"], r["condition"], r["episode"]) ==
+                    (pol, cond, e))["depth_iae_ratio"] == pytest.approx(
+            v / iae[(pol, "none", e)], rel=1e-12)
+    rows = [{"base_scenario": "b", "policy": "p", "episode": 0, "sweep": sw, "condition": c,
+             "depth_iae_m_s": v, "terminated": t}
+            for sw, c, v, t in (("none", "none", 10.0, 0), ("loss", "a", 15.0, 0),
+                                ("loss", "b", 5.0, 1))]
+    rb.add_iae_ratio(rows)  # a terminated episode's IAE is partial: no ratio
+    assert [r["depth_iae_ratio"] for r in rows] == [1.0, 1.5, None]
+    for cond in ("delay=1s", "isolation"):
+        assert iae[("smc-bl", cond, 0)] != pytest.approx(iae[("smc-bl", "none", 0)], rel=1e-9)
     depths = {}
     for r in result.rows:
         depths.setdefault(r["episode"], set()).add(r["initial_depths_m"])
@@ -262,3 +289,36 @@ def test_robustness_sweep(tmp_path):
         assert (tmp_path / name).stat().st_size > 0, name
     assert len(result.summary) == 2 * len(conds)
     assert "### delay: depth IAE" in (tmp_path / "robustness.md").read_text()
+
+
+def test_paper_faults_scenario():
+    sc = bm.resolve_scenario("paper_faults")
+    cfg = sc.config
+    assert cfg.n_vehicles == 3 and list(cfg.initial_depth_range) == [5.0, 15.0]
+    assert cfg.link_faults.delay_steps == 10 and cfg.link_faults.loss_probability == 0.05
+    assert cfg.link_faults.gilbert_elliott is not None and not cfg.link_faults.leader_faults
+    (t1, g1), (t2, g2) = cfg.topology.switches
+    assert (t1, t2) == (60.0, 90.0)
+    assert g1[2][1] == 0.0 and sum(g1[2]) == 0.0  # vehicle 2 hears nobody from 60 s
+    np.testing.assert_array_equal(g2, cfg.comm_graph.adjacency)
+    base = bm.resolve_scenario("paper")  # same seed key scheme: differs by name only
+    assert sc.config.replace(link_faults=None, topology=None, disturbances=None) == \
+        base.config
+    # flies, with the faults changing the episode relative to 'paper'
+    a = bm.run_episodes("pid", sc.with_duration(3.0), 1)[0]
+    b = bm.run_episodes("pid", bm.BenchmarkScenario("paper_faults", base.config)
+                        .with_duration(3.0), 1)[0]
+    np.testing.assert_array_equal(a.initial_depths, b.initial_depths)
+    assert not np.allclose(a.depth, b.depth, rtol=0, atol=1e-9)
+
+
+def test_robustness_rows_do_not_depend_on_the_other_policies():
+    # common random numbers across runs: a policy's rows are the same whichever policies
+    # fly beside it (so runs of disjoint policy sets can be merged)
+    levels = {"loss_levels": (0.3,), "delay_levels_s": (), "availability": (0.5,),
+              "schedule": False}
+    both = rb.run_robustness(["pid", "smc-bl"], ["paper"], episodes=2, duration=3.0, **levels)
+    alone = rb.run_robustness(["smc-bl"], ["paper"], episodes=2, duration=3.0, **levels)
+    mine = [r for r in both.rows if r["policy"] == "smc-bl"]
+    assert len(mine) == len(alone.rows) == 3 * 2
+    assert mine == alone.rows

@@ -5,8 +5,10 @@
 writes ``DIR/results.csv`` (one row per policy, scenario and episode),
 ``DIR/summary.md`` / ``DIR/summary.json`` (mean and 95 % Student-t interval of
 every metric per policy and scenario), ``DIR/depth_<scenario>.png`` (depth
-trajectories of the first episode(s), one panel per policy) and
-``DIR/bar_<metric>.png`` (one bar chart per metric, with the intervals).
+trajectories of the first episode(s), one panel per policy),
+``DIR/depth_overlay_<scenario>.png`` (episode 0 of every policy overlaid: fleet-mean
+depth and worst-vehicle depth error) and ``DIR/bar_<metric>.png`` (one bar chart per
+metric, with the intervals).
 
 Policies (:data:`SCRIPTED_POLICIES`, or a learned one):
 
@@ -23,7 +25,8 @@ Policies (:data:`SCRIPTED_POLICIES`, or a learned one):
 Scenarios (:func:`resolve_scenario`): the built-ins of :data:`BUILTIN_SCENARIOS`
 (``paper``: the Section 5 graph, vehicle and desired depth with initial depths
 drawn from [5, 15] m; ``paper_fixed``: the paper's 10 / 12 / 8 m;
-``paper_uncertain``: ``paper`` on the reproduction's uncertain plant), any
+``paper_uncertain``: ``paper`` on the reproduction's uncertain plant;
+``paper_faults``: ``paper`` with the faults of ``chain5_faults.yaml``), any
 other env preset (``chain5``, ``single``), a shipped scenario name
 (``configs/scenarios/``) or a path to a scenario file.
 
@@ -105,6 +108,21 @@ BUILTIN_SCENARIOS: dict[str, str] = {
                    "same)",
     "paper_uncertain": "'paper' on the reproduction's uncertain plant (M_uw x1.2, M_uq x0.8, "
                        "M_uud x0.8, x_G = +1 cm); the autopilots keep the nominal Table 1 model",
+    "paper_faults": "'paper' with the faults of chain5_faults.yaml: 0.5 s delay + 0-0.2 s "
+                    "jitter, 5 % Bernoulli + bursty loss on the follower links, vehicle 2 "
+                    "hears nobody 60-90 s (its only link, from vehicle 1, is out), 0.2 m/s "
+                    "head current, sensor noise",
+}
+
+#: The fault keys of ``paper_faults`` (those of ``configs/scenarios/chain5_faults.yaml``,
+#: with the outage moved to the paper graph's vehicle 2, whose only neighbour is vehicle 1).
+PAPER_FAULTS: dict[str, Any] = {
+    "link_faults": {"delay_steps": 10, "delay_jitter_steps": 4, "loss_probability": 0.05,
+                    "gilbert_elliott": {"p_good_to_bad": 0.01, "p_bad_to_good": 0.2}},
+    "topology": {"schedule": [[60.0, {"remove": [[2, 1]]}], [90.0, "figure1"]]},
+    "disturbances": {"current": {"north": -0.2},
+                     "sensor_noise": {"depth_std": 0.05, "pitch_std": 0.002,
+                                      "pitch_rate_std": 0.001}},
 }
 
 #: Default settling / success band [m].
@@ -227,6 +245,10 @@ def _builtin(name: str) -> BenchmarkScenario:
         cfg = EnvConfig.from_kwargs(preset="paper", vehicle=uncertain_plant(),
                                     initial_depth_range=list(PAPER_DEPTH_RANGE))
         return BenchmarkScenario(name, cfg, model=PAPER_AUV, description=desc)
+    if name == "paper_faults":
+        cfg = EnvConfig.from_kwargs(preset="paper", initial_depth_range=list(PAPER_DEPTH_RANGE),
+                                    **PAPER_FAULTS)
+        return BenchmarkScenario(name, cfg, description=desc)
     raise AssertionError(name)
 
 
@@ -754,8 +776,11 @@ def write_results(rows: Sequence[Mapping[str, Any]], path: str | PathLike) -> Pa
     return p
 
 
-def read_results(path: str | PathLike) -> list[dict[str, Any]]:
-    """Read ``results.csv`` back (ints, floats, empty cells as None)."""
+def read_results(path: str | PathLike, str_columns: Iterable[str] = ()
+                 ) -> list[dict[str, Any]]:
+    """Read ``results.csv`` back (ints, floats, empty cells as None); ``str_columns``:
+    further text columns (e.g. the robustness sweep's)."""
+    text_cols = {*_STR_COLUMNS, *str_columns}
     out = []
     with Path(path).open(newline="") as fh:
         for raw in csv.DictReader(fh):
@@ -763,7 +788,7 @@ def read_results(path: str | PathLike) -> list[dict[str, Any]]:
             for k, v in raw.items():
                 if v == "":
                     row[k] = None
-                elif k in _STR_COLUMNS:
+                elif k in text_cols:
                     row[k] = v
                 elif k in _INT_COLUMNS:
                     row[k] = int(v)
@@ -778,7 +803,7 @@ def _fmt_ci(stat: Mapping[str, Any], fmt: str) -> str:
         return "-"
     text = fmt.format(stat["mean"])
     hw = stat["half_width"]
-    if hw is not None and math.isfinite(hw) and hw > 1e-12 * max(1.0, abs(stat["mean"])):
+    if hw is not None and math.isfinite(hw) and hw > 0 and hw > 1e-6 * abs(stat["mean"]):
         text += " ± " + fmt.format(hw)
     return text
 
@@ -793,9 +818,9 @@ def format_summary(result: BenchmarkResult) -> str:
         (f"Episodes per scenario: {s['episodes']}, seed {s['seed']}, "
          f"{'batched' if s['batch'] else 'one world per episode'}; band {s['band_m']} m. "
          "Cells: mean ± half-width of the 95 % Student-t interval over episodes "
-         "(`metrics.mean_ci`; no ± when all values are equal). Settling time: mean over "
-         "settled episodes only (n in the `settled` column). Definitions: "
-         "`docs/benchmark.md`."),
+         "(`metrics.mean_ci`; no ± when the half-width is below 1e-6 of the mean, e.g. "
+         "all values equal). Settling time: mean over settled episodes only (n in the "
+         "`settled` column). Definitions: `docs/benchmark.md`."),
         "",
     ]
     cols = list(METRICS)
@@ -840,6 +865,7 @@ def write_outputs(result: BenchmarkResult, out: Path) -> list[Path]:
                              allow_nan=False))
     files += [md, js]
     files += plot_depths(result, out)
+    files += plot_overlays(result, out)
     files += plot_bars(result, out)
     return files
 
@@ -913,6 +939,50 @@ def plot_depths(result: BenchmarkResult, out: Path) -> list[Path]:
     return paths
 
 
+def plot_overlays(result: BenchmarkResult, out: Path) -> list[Path]:
+    """``depth_overlay_<scenario>.png``: episode 0 of every policy on common axes (the same
+    initial depths): left the fleet-mean depth with z_d, right the worst vehicle's
+    abs(z_i - z_d) on a log scale with the settling band; an x where an episode terminated."""
+    paths = []
+    for sc in result.settings["scenarios"]:
+        pols = [p for p in result.settings["policies"] if result.logs.get((sc, p))]
+        if not pols:
+            continue
+        fig = _figure(figsize=(10, 3.6))
+        ax_z, ax_e = fig.subplots(1, 2, sharex=True)
+        zd = None
+        for j, pol in enumerate(pols):
+            log = result.logs[(sc, pol)][0]
+            if log.t.shape[0] < 2:
+                continue
+            err = np.abs(log.depth - log.desired_depth[:, None]).max(axis=1)
+            ls = ("-", "--", "-.", ":")[j % 4]  # equal curves (smc / asmc) stay visible
+            ax_z.plot(log.t, log.depth.mean(axis=1), color=f"C{j}", lw=1.0, ls=ls, label=pol)
+            ax_e.plot(log.t, np.maximum(err, 1e-4), color=f"C{j}", lw=1.0, ls=ls, label=pol)
+            if log.termination_reason:
+                ax_z.plot(log.t[-1], log.depth[-1].mean(), "x", color=f"C{j}", ms=7)
+            zd = log if zd is None or log.t.shape[0] > zd.t.shape[0] else zd
+        if zd is not None:
+            ax_z.plot(zd.t, zd.desired_depth, "k--", lw=0.8, label="z_d")
+        band = result.settings["band_m"]
+        ax_e.axhline(band, color="k", ls=":", lw=0.8, label=f"band {band:g} m")
+        ax_e.set_yscale("log")
+        ax_z.invert_yaxis()
+        ax_z.set_ylabel("fleet-mean depth [m]")
+        ax_e.set_ylabel("max_i |z_i - z_d| [m]")
+        for ax in (ax_z, ax_e):
+            ax.set_xlabel("time [s]")
+            ax.grid(alpha=0.3)
+        ax_z.legend(fontsize=7, loc="best")
+        fig.suptitle(f"Scenario {sc}, episode 0 (the same initial depths for every policy)",
+                     fontsize=10)
+        fig.tight_layout()
+        path = out / f"depth_overlay_{_slug(sc)}.png"
+        fig.savefig(path, dpi=100)
+        paths.append(path)
+    return paths
+
+
 def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
     """``bar_<metric>.png``: per metric, groups = scenarios, bars = policies, 95 % CI bars."""
     paths = []
@@ -937,7 +1007,7 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
             if xs:
                 ax.bar(xs, ys, width * 0.95, yerr=es, capsize=3, color=f"C{j}", label=pol)
         positive = [v for v in values if v > 0]
-        if positive and min(values) >= 0 and max(positive) / min(positive) > 1e3:
+        if positive and min(values) >= 0 and max(positive) / min(positive) > 30:
             ax.set_yscale("log")
         ax.set_xticks(range(len(scs)))
         ax.set_xticklabels(scs)

@@ -10,10 +10,12 @@ scenario under a sweep of communication faults (:func:`conditions`):
   :data:`DELAY_LEVELS_S` (0 ... 2 s, i.e. ``round(d / dt)`` control steps);
 * **switching**: Markov link failures of every follower link with a mean
   outage of :data:`MEAN_OUTAGE_S` seconds and a long-run availability in
-  :data:`LINK_AVAILABILITY`, and one deterministic schedule
-  (:func:`switching_schedule`: the base graph, then a chain, a star, the base
-  graph without vehicle 2's link from vehicle 1 (vehicle 2 loses its only
-  neighbour: it holds its last reference), and the base graph again).
+  :data:`LINK_AVAILABILITY`, and two deterministic schedules during the
+  transient (the fleet has not converged yet): ``schedule``
+  (:func:`switching_schedule`: the base graph, then a chain, a star and the
+  base graph again) and ``isolation`` (:func:`isolation_schedule`: vehicle 2
+  hears nobody for a while, so it holds its last reference depth, then the base
+  graph is back).
 
 The leader link (the desired depth) stays ideal (``LinkFaults.leader_faults =
 False``, ``faults/network.py``): every fault hits what the vehicles tell each
@@ -26,10 +28,12 @@ compare levels, not draws); the fault draws of each condition come from
 :func:`~.benchmark.batch_seed` of the condition's name.  Outputs in DIR:
 ``robustness.csv`` (one row per policy, condition and episode; the columns of
 the benchmark's ``results.csv`` plus ``base_scenario``, ``sweep``, ``level``,
-``condition``), ``robustness_summary.csv``, ``robustness.md`` (tables of depth
-IAE and success rate), and per base scenario the figures
-``robustness_loss_<s>.png``, ``robustness_delay_<s>.png`` and
-``robustness_switching_<s>.png`` (depth IAE and success rate with 95 % intervals).
+``condition`` in front and ``depth_iae_ratio`` at the end: the episode's IAE over
+the fault-free IAE of the same policy and episode), ``robustness_summary.csv``,
+``robustness.md`` (tables of depth IAE, IAE ratio, success rate and final depth
+error), and per base scenario the figures ``robustness_loss_<s>.png``,
+``robustness_delay_<s>.png`` and ``robustness_switching_<s>.png`` (depth IAE, IAE
+ratio and success rate with 95 % intervals).
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ from .benchmark import (
     _slug,
     _split,
     episode_metrics,
+    read_results,
     resolve_policy,
     resolve_scenario,
     run_episodes,
@@ -68,6 +73,8 @@ __all__ = [
     "Condition",
     "RobustnessResult",
     "conditions",
+    "isolation_schedule",
+    "read_robustness",
     "run_robustness",
     "switching_schedule",
 ]
@@ -81,13 +88,22 @@ LINK_AVAILABILITY: tuple[float, ...] = (1.0, 0.9, 0.7, 0.5)
 #: Mean outage of a failed link [s] (p_recover = dt / MEAN_OUTAGE_S per step).
 MEAN_OUTAGE_S: float = 2.0
 #: Switch times of :func:`switching_schedule`, as fractions of the episode duration
-#: (60, 120, 180, 240 s of a 300 s episode).
-SCHEDULE_FRACTIONS: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8)
+#: (chain from 6 s, star from 15 s, the base graph from 30 s of a 300 s episode: inside
+#: the transient; switches after the fleet has settled change nothing measurable).
+SCHEDULE_FRACTIONS: tuple[float, ...] = (0.02, 0.05, 0.1)
+#: Window of :func:`isolation_schedule`, as fractions of the episode duration
+#: (vehicle 2 hears nobody from 10 s to 60 s of a 300 s episode).
+ISOLATION_FRACTIONS: tuple[float, float] = (1 / 30, 0.2)
 #: The sweeps, in plotting order.
 SWEEPS: tuple[str, ...] = ("loss", "delay", "switching")
 
 #: Extra columns of ``robustness.csv`` (before the benchmark's).
 ROBUSTNESS_COLUMNS: tuple[str, ...] = ("base_scenario", "sweep", "level", "condition")
+#: Column after the benchmark's: the episode's depth IAE divided by the IAE of the same
+#: policy, base scenario and episode without faults (paired: the same initial depths).
+RATIO_COLUMN = "depth_iae_ratio"
+#: Every column of ``robustness.csv``, in order.
+ALL_COLUMNS: tuple[str, ...] = (*ROBUSTNESS_COLUMNS, *CSV_COLUMNS, RATIO_COLUMN)
 
 
 @dataclass(frozen=True)
@@ -105,20 +121,34 @@ class Condition:
 
 def switching_schedule(config: Any, fractions: Sequence[float] = SCHEDULE_FRACTIONS
                        ) -> list[list[Any]]:
-    """A topology schedule ``[[t, A*], ...]`` for ``config``'s graph (N >= 2).
+    """A topology schedule ``[[t, graph], ...]`` for ``config``'s graph (N >= 2).
 
     With ``t_k = fractions[k] * duration``: from ``t_0`` a chain, from ``t_1`` a
-    star (everyone hears v0), from ``t_2`` the base graph without vehicle 2's
-    link from vehicle 1 (if it has one; in the paper's graph vehicle 2 then hears
-    nobody and holds its last reference), from ``t_3`` the base graph again.
+    star (everyone hears v0 directly), from ``t_2`` the base graph again.
     """
-    n = config.n_vehicles
+    if config.n_vehicles < 2:
+        return []
     times = [round(f * config.duration, 6) for f in fractions]
+    graphs = ["chain", "star", config.comm_graph.adjacency.tolist()]
+    return [[float(t), g] for t, g in zip(times, graphs)]
+
+
+def isolation_schedule(config: Any, fractions: Sequence[float] = ISOLATION_FRACTIONS,
+                       vehicle: int = 2) -> list[list[Any]]:
+    """A schedule that cuts every in-link of ``vehicle`` (1-based) from ``t_0`` to ``t_1``
+    (``t_k = fractions[k] * duration``), then restores the base graph.
+
+    The isolated vehicle applies the network's isolation policy (``hold``: it keeps
+    its last reference depth, ``faults/network.py``); vehicles that hear only it are
+    disconnected from v0 meanwhile.  Empty for N < ``vehicle``.
+    """
+    if config.n_vehicles < vehicle:
+        return []
     base = config.comm_graph.adjacency
     cut = base.copy()
-    cut[2, 1] = 0.0
-    graphs = ["chain", "star", cut.tolist(), base.tolist()]
-    return [[float(t), g] for t, g in zip(times, graphs)] if n >= 2 else []
+    cut[vehicle, :] = 0.0
+    t0, t1 = (round(f * config.duration, 6) for f in fractions)
+    return [[float(t0), cut.tolist()], [float(t1), base.tolist()]]
 
 
 def conditions(config: Any, *, loss_levels: Sequence[float] = LOSS_LEVELS,
@@ -128,7 +158,9 @@ def conditions(config: Any, *, loss_levels: Sequence[float] = LOSS_LEVELS,
     """The fault conditions for a base ``config`` (its own faults are replaced).
 
     Level 0 of each sweep (loss 0, delay 0, availability 1) is the one
-    fault-free baseline condition (``sweep = "none"``), flown once.
+    fault-free baseline condition (``sweep = "none"``), flown once.  ``schedule``:
+    add the two deterministic switching conditions ``schedule``
+    (:func:`switching_schedule`) and ``isolation`` (:func:`isolation_schedule`).
     """
     dt = config.control_dt
     out = [Condition("none", 0.0, "none", {"link_faults": None, "topology": None})]
@@ -155,6 +187,9 @@ def conditions(config: Any, *, loss_levels: Sequence[float] = LOSS_LEVELS,
         out.append(Condition("switching", math.nan, "schedule",
                              {"link_faults": None,
                               "topology": {"schedule": switching_schedule(config)}}))
+        out.append(Condition("switching", math.nan, "isolation",
+                             {"link_faults": None,
+                              "topology": {"schedule": isolation_schedule(config)}}))
     return out
 
 
@@ -233,18 +268,20 @@ def run_robustness(
                         "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths),
                     }
                     row.update(episode_metrics(log, limit, band))
-                    rows.append({c: row.get(c) for c in (*ROBUSTNESS_COLUMNS, *CSV_COLUMNS)})
+                    rows.append({c: row.get(c) for c in ALL_COLUMNS})
                 if progress:
                     ok = sum(r["success"] for r in rows[-episodes:])
                     progress(f"{spec.name:>12} on {sc.name}: success {ok}/{episodes}")
     if not rows:
         raise ValueError(f"no policy can run in these scenarios: {skipped}")
+    add_iae_ratio(rows)
     settings = {
         "policies": names, "scenarios": [b.name for b in bases], "episodes": episodes,
         "seed": seed, "duration_s": {b.name: b.config.duration for b in bases},
         "batch": batch, "band_m": band, "mean_outage_s": MEAN_OUTAGE_S,
         "conditions": {b: [c.label for c in cs] for b, cs in plan.items()},
         "schedule": {b.name: switching_schedule(b.config) for b in bases} if schedule else {},
+        "isolation": {b.name: isolation_schedule(b.config) for b in bases} if schedule else {},
         "command": command,
     }
     result = RobustnessResult(rows, summarize_robustness(rows), skipped, settings)
@@ -254,8 +291,30 @@ def run_robustness(
 
 
 #: Metrics of the summary (columns of the rows).
-SUMMARY_METRICS: tuple[str, ...] = ("depth_iae_m_s", "success", "settled", "final_depth_error_m",
-                                    "terminated")
+SUMMARY_METRICS: tuple[str, ...] = ("depth_iae_m_s", RATIO_COLUMN, "success", "settled",
+                                    "final_depth_error_m", "terminated")
+
+
+def add_iae_ratio(rows: Sequence[dict[str, Any]]) -> None:
+    """Set :data:`RATIO_COLUMN` of every row: its depth IAE over the fault-free
+    (``sweep == "none"``) row of the same base scenario, policy and episode.
+
+    None where either is missing, the fault-free IAE is 0, or either episode terminated
+    (a terminated episode's IAE covers only the part it flew: not comparable)."""
+    ref = {(r["base_scenario"], r["policy"], r["episode"]): r for r in rows
+           if r["sweep"] == "none"}
+    for r in rows:
+        b = ref.get((r["base_scenario"], r["policy"], r["episode"]))
+        iae = r["depth_iae_m_s"]
+        ok = b is not None and iae is not None and b["depth_iae_m_s"] \
+            and not r["terminated"] and not b["terminated"]
+        r[RATIO_COLUMN] = iae / b["depth_iae_m_s"] if ok else None
+
+
+def read_robustness(path: str | PathLike) -> list[dict[str, Any]]:
+    """Read ``robustness.csv`` back (as :func:`~.benchmark.read_results`; ``level`` a
+    float, ``nan`` for the schedule)."""
+    return read_results(path, str_columns=("base_scenario", "sweep", "condition"))
 
 
 def summarize_robustness(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -309,7 +368,7 @@ def _table(summary: Sequence[Mapping[str, Any]], base: str, sweep: str, metric: 
             text = fmt.format(s[f"{metric}_mean"])
             hw = s[f"{metric}_hw"]
             if hw is not None and math.isfinite(hw) \
-                    and hw > 1e-12 * max(1.0, abs(s[f"{metric}_mean"])):
+                    and hw > 0 and hw > 1e-6 * abs(s[f"{metric}_mean"]):
                 text += " ± " + fmt.format(hw)
             cells.append(text)
         lines.append(f"| {baseline if lab == 'none' else lab} | " + " | ".join(cells) + " |")
@@ -330,6 +389,8 @@ def format_robustness(result: RobustnessResult) -> str:
         lines += [f"## {base} ({s['duration_s'][base]:g} s)", ""]
         for sweep in SWEEPS:
             for metric, title, fmt in (("depth_iae_m_s", "depth IAE [m s]", "{:.0f}"),
+                                       (RATIO_COLUMN, "depth IAE / fault-free IAE (paired "
+                                        "per episode)", "{:.3f}"),
                                        ("success", "success rate", "{:.2f}"),
                                        ("final_depth_error_m", "final depth error [m]",
                                         "{:.3g}")):
@@ -346,7 +407,7 @@ def format_robustness(result: RobustnessResult) -> str:
 def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     """Write robustness.csv, robustness_summary.csv, robustness.md and the figures."""
     out.mkdir(parents=True, exist_ok=True)
-    files = [_write_csv(result.rows, (*ROBUSTNESS_COLUMNS, *CSV_COLUMNS), out / "robustness.csv")]
+    files = [_write_csv(result.rows, ALL_COLUMNS, out / "robustness.csv")]
     cols = ["base_scenario", "sweep", "level", "condition", "policy", "n"]
     cols += [f"{m}_{k}" for m in SUMMARY_METRICS for k in ("mean", "hw")]
     files.append(_write_csv(result.summary, cols, out / "robustness_summary.csv"))
@@ -361,51 +422,64 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     return files
 
 
+#: Marker per policy (identical curves, e.g. ``smc`` / ``asmc``, stay visible).
+_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
+
+
 def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Path | None:
-    """``robustness_<sweep>_<base>.png``: depth IAE (left) and success rate (right) per
-    level, one line per policy, 95 % intervals as error bars."""
+    """``robustness_<sweep>_<base>.png``: per level, one line per policy with 95 % intervals
+    as error bars: depth IAE (log scale), the paired IAE ratio to the fault-free episode,
+    and the success rate.  Policies are offset slightly along x so that equal curves
+    stay visible."""
     entries = [s for s in result.summary if s["base_scenario"] == base
                and (s["sweep"] == sweep or s["sweep"] == "none")]
     if not any(s["sweep"] == sweep for s in entries):
         return None
     labels = list(dict.fromkeys(s["condition"] for s in entries))
     if sweep == "switching":
-        xs = {lab: k for k, lab in enumerate(labels)}
+        xs = {lab: float(k) for k, lab in enumerate(labels)}
         ticks = ["static" if lab == "none" else lab.replace("markov ", "") for lab in labels]
     else:
         xs = {s["condition"]: (100 * s["level"] if sweep == "loss" else s["level"])
               for s in entries}
         ticks = None
-    fig = _figure(figsize=(10, 3.6))
-    axes = fig.subplots(1, 2)
-    for j, pol in enumerate(result.settings["policies"]):
+    span = (max(xs.values()) - min(xs.values())) or 1.0
+    pols = result.settings["policies"]
+    fig = _figure(figsize=(13, 3.8))
+    axes = fig.subplots(1, 3)
+    panels = (("depth_iae_m_s", "depth IAE [m s] (log)"),
+              (RATIO_COLUMN, "IAE / fault-free IAE (paired)"), ("success", "success rate"))
+    for j, pol in enumerate(pols):
         mine = sorted((s for s in entries if s["policy"] == pol), key=lambda s: xs[s["condition"]])
         if not mine:
             continue
-        for ax, metric in zip(axes, ("depth_iae_m_s", "success")):
+        off = (j - (len(pols) - 1) / 2) * 0.012 * span
+        for ax, (metric, _) in zip(axes, panels):
             pts = [(xs[s["condition"]], s[f"{metric}_mean"], s[f"{metric}_hw"]) for s in mine
                    if s[f"{metric}_mean"] is not None]
             if not pts:
                 continue
             x, y, e = zip(*pts)
             err = [v if v is not None and math.isfinite(v) else 0.0 for v in e]
-            off = (j - (len(result.settings["policies"]) - 1) / 2) * (0.04 if ticks else 0.0)
-            ax.errorbar([xi + off for xi in x], y, yerr=err, marker="o", ms=3, lw=1, capsize=2,
-                        color=f"C{j}", label=pol, ls="none" if ticks else "-")
+            ax.errorbar([xi + off for xi in x], y, yerr=err, marker=_MARKERS[j % len(_MARKERS)],
+                        ms=4, lw=1, capsize=2, color=f"C{j}", label=pol,
+                        ls="none" if ticks else "-", mfc="none" if j % 2 else None)
     xlabel = {"loss": "packet loss [%]", "delay": "delay [s]",
               "switching": "link availability (Markov) / schedule"}[sweep]
-    for ax, title in zip(axes, ("depth IAE [m s]", "success rate")):
+    for ax, (_, title) in zip(axes, panels):
         ax.set_xlabel(xlabel)
         ax.set_ylabel(title)
         ax.grid(alpha=0.3)
         if ticks:
             ax.set_xticks(range(len(ticks)))
-            ax.set_xticklabels(ticks, fontsize=8)
-    axes[1].set_ylim(-0.05, 1.05)
-    axes[0].legend(fontsize=7, loc="best")
+            ax.set_xticklabels(ticks, fontsize=7)
+    axes[0].set_yscale("log")
+    axes[1].axhline(1.0, color="k", lw=0.6, ls=":")
+    axes[2].set_ylim(-0.05, 1.05)
+    axes[2].legend(fontsize=7, loc="center right")  # 0 / 1 points leave the middle free
     fig.suptitle(f"{base}: {sweep} ({result.settings['episodes']} episodes per point, "
                  "mean and 95 % interval)", fontsize=10)
     fig.tight_layout()
     path = out / f"robustness_{sweep}_{_slug(base)}.png"
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
     return path
