@@ -8,14 +8,14 @@ OUT    ?= out
 
 # Benchmark (docs/benchmark.md) and robustness sweep (docs/robustness.md) settings.
 BENCH_POLICIES  ?= smc,asmc,smc-bl,asmc-bl,pid
-BENCH_SCENARIOS ?= paper,paper_uncertain
+BENCH_SCENARIOS ?= paper,paper_uncertain,paper_faults,chain5_faults
 BENCH_EPISODES  ?= 10
 ROB_POLICIES    ?= smc,asmc,smc-bl,asmc-bl,pid
 ROB_SCENARIOS   ?= paper
 ROB_EPISODES    ?= 10
 PPO_MODEL       ?= baselines/models/ppo_paper
 
-.PHONY: main test test-slow reproduce lint clean rl benchmark robustness
+.PHONY: main test test-slow reproduce lint clean rl benchmark robustness bench
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -58,6 +58,15 @@ robustness: $(VENV)/.installed
 	@$(call with_ppo,$(ROB_POLICIES)); \
 	set -x; $(PY) -m auv_coord_env robustness --policies "$$POLICIES" \
 	  --scenarios $(ROB_SCENARIOS) --episodes $(ROB_EPISODES) --seed 0 --out $(OUT)/robustness
+
+# Environment speed beside MPE and VMAS -> benchmarks/RESULTS.md, scaling.png, results.json
+# (~5 min on 2 cores).  torch (CPU build) before the bench extra: vmas depends on torch,
+# and a plain torch requirement would pull the CUDA build.  BENCH_ARGS: e.g. --quick.
+BENCH_ARGS ?=
+bench: $(VENV)/.installed
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e ".[envs,fast,rl,bench]"
+	$(PY) benchmarks/bench_envs.py $(BENCH_ARGS)
 
 reproduce: main
 

@@ -155,6 +155,32 @@ def test_200_steps_varying_command(needs_numba):
     assert_same((x_nb, r_nb), (x_np, r_np))
 
 
+@pytest.mark.parametrize("rate_limit", [np.inf, 0.5], ids=["unlimited", "rate-limited"])
+@pytest.mark.parametrize("parallel", [False, True], ids=["serial", "parallel"])
+def test_chunked_one_model_path_equals_per_vehicle_path(needs_numba, rate_limit, parallel):
+    """One model, still water, no external force: the chunked "structure of arrays"
+    kernel (several full chunks and a partial one) gives exactly what the per-vehicle
+    kernel gives (a table with one identical row per vehicle forces the latter), and
+    what the numpy step gives."""
+    rng = np.random.default_rng(11)
+    params = coefficients(PAPER_AUV.replace(rudder_rate_limit=rate_limit))
+    m = 2 * K.CHUNK + 37
+    x = perturbed_state((m,), rng)
+    rudder = rng.uniform(-0.1, 0.1, m)
+    command = rng.uniform(-0.5, 0.5, m)
+    packed = K.pack(params, (m,))
+    assert packed.table.shape[0] == 1
+    got = K.fast_step(x, rudder, command, params, DT, 3, packed=packed, backend="numba",
+                      parallel=parallel)
+    rows = np.ascontiguousarray(np.repeat(packed.table, m, axis=0))
+    x_out, r_out = np.empty((m, 6)), np.empty(m)
+    K._step_serial(x, rudder, command, rows, K._NO_EXTERNAL, False, packed.rate_limited,
+                   DT / 3, 3, x_out, r_out)
+    np.testing.assert_array_equal(got[0], x_out)
+    np.testing.assert_array_equal(got[1], r_out)
+    assert_same(got, step(x, rudder, command, params, DT, 3))
+
+
 def test_parallel_equals_serial(needs_numba):
     rng = np.random.default_rng(7)
     params = coefficients(mixed_fleet(20))

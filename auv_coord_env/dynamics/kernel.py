@@ -14,6 +14,13 @@ Why: numpy pays ~45 us of per-call overhead for every :func:`~.plant.dynamics` c
 so a single env (B = 1, N = 3) spends ~200 us per control step on overhead; the
 kernel does the whole step for all vehicles in one call.
 
+Two loop structures, the same arithmetic: per vehicle (``_advance``: all of one
+vehicle's sub-steps, then the next) and, for one vehicle model in still water
+without an external force and at least ``CHUNK_MIN`` vehicles, per chunk of
+``CHUNK`` vehicles (``_advance_chunk``: each RK4 stage as loops over the chunk, which
+LLVM vectorises; ~2.4x faster at large batches).  Both are bit-identical to each
+other (``tests/test_kernel.py``).
+
 Shapes: the batch ``x.shape[:-1]`` (typically ``(B, N)``) is flattened to
 ``M = B * N`` vehicles; the coefficients are packed once by :func:`pack` into a
 :class:`PackedPlant` holding a table of shape ``(M, n_coef)`` (one row per vehicle)
@@ -310,11 +317,130 @@ if NUMBA_AVAILABLE:
         x_out[i, 5] = x5
         r_out[i] = d
 
+    # ------------------------------------------------------------------------------
+    # The same step for a chunk of vehicles at a time, "structure of arrays": each RK4
+    # stage is a few loops over the chunk (stage arguments; sin and cos; the
+    # derivative), so that LLVM vectorises the arithmetic loops (SIMD lanes = vehicles).
+    # Element for element it is the same IEEE operations in the same order as
+    # ``_advance`` (no fastmath, so no FMA contraction): bit-identical, ~2.4x faster for
+    # large batches.  Only for one vehicle model (a one-row table) in still water
+    # without an external force; everything else takes ``_advance``.
+    CHUNK = 256  # vehicles per chunk: the scratch (~40 x CHUNK floats) stays in L2
+    CHUNK_MIN = 16  # fewer vehicles: per vehicle (the chunk's scratch costs more)
+
+    @njit(cache=True, inline="always")
+    def _deriv_into(cf, u, w, q, s, c, delta, o0, o1, o2, o3, o4, o5, i):  # pragma: no cover
+        """:func:`_deriv` (no external force) from sin/cos given, written to ``o*[i]``."""
+        uw = u * w
+        uq = u * q
+        uu = u * u
+        m = cf[_MASS]
+        net = cf[_NET]
+        fx = (
+            cf[_THRUST] + cf[_X_UU] * u * abs(u) + cf[_X_WQ] * w * q - net * s
+            - m * (w * q - cf[_X_G] * q * q)
+        )
+        fz = (
+            cf[_Z_UW] * uw + cf[_Z_UQ] * uq + cf[_Z_UUD] * uu * delta
+            + cf[_Z_WW] * w * abs(w) + cf[_Z_QQ] * q * abs(q)
+            + net * c + m * (uq + cf[_Z_G] * q * q)
+        )
+        fm = (
+            cf[_M_UW] * uw + cf[_M_UQ] * uq + cf[_M_UUD] * uu * delta
+            + cf[_M_WW] * w * abs(w) + cf[_M_QQ] * q * abs(q)
+            - cf[_RESTORE_S] * s
+            - cf[_RESTORE_C] * c
+            - cf[_M_ZG] * w * q - cf[_M_XG] * uq
+        )
+        o0[i] = cf[_MI00] * fx + cf[_MI01] * fz + cf[_MI02] * fm
+        o1[i] = cf[_MI10] * fx + cf[_MI11] * fz + cf[_MI12] * fm
+        o2[i] = cf[_MI20] * fx + cf[_MI21] * fz + cf[_MI22] * fm
+        o3[i] = u * c + w * s
+        o4[i] = -u * s + w * c
+        o5[i] = q
+
+    @njit(cache=True)
+    def _advance_chunk(start, n, x, rudder, command, tab, rate_limited, h, substeps,
+                       x_out, r_out):  # pragma: no cover
+        """Vehicles ``start .. start + n - 1`` (n <= CHUNK), one model (``tab[0]``), still
+        water: what ``_advance`` does to each, in place into ``x_out`` / ``r_out``."""
+        cf = (
+            tab[0, 0], tab[0, 1], tab[0, 2], tab[0, 3],
+            tab[0, 4], tab[0, 5], tab[0, 6], tab[0, 7],
+            tab[0, 8], tab[0, 9], tab[0, 10], tab[0, 11],
+            tab[0, 12], tab[0, 13], tab[0, 14], tab[0, 15],
+            tab[0, 16], tab[0, 17], tab[0, 18], tab[0, 19],
+            tab[0, 20], tab[0, 21], tab[0, 22], tab[0, 23],
+            tab[0, 24], tab[0, 25], tab[0, 26], tab[0, 27],
+            tab[0, 28], tab[0, 29], tab[0, 30], tab[0, 31],
+        )
+        lim = cf[_RUDDER_LIMIT]
+        max_move = cf[_RUDDER_RATE_LIMIT] * h
+        hh = 0.5 * h
+        h6 = h / 6.0
+        st = np.empty((7, CHUNK))  # u, w, q, x, z, theta, rudder
+        k = np.empty((4, 6, CHUNK))  # the four stages' derivatives
+        arg = np.empty((4, CHUNK))  # a stage's u, w, q, theta
+        sc = np.empty((2, CHUNK))  # sin, cos of the stage's theta
+        target = np.empty(CHUNK)
+        for i in range(n):
+            for c in range(6):
+                st[c, i] = x[start + i, c]
+            st[6, i] = rudder[start + i]
+            target[i] = _clip(command[start + i], -lim, lim)
+        d = st[6]
+        for _ in range(substeps):
+            for i in range(n):
+                if rate_limited:
+                    d[i] = d[i] + _clip(target[i] - d[i], -max_move, max_move)
+                else:
+                    d[i] = target[i]
+            for stage in range(4):
+                au, aw, aq, at = arg[0], arg[1], arg[2], arg[3]
+                if stage == 0:
+                    for i in range(n):
+                        au[i] = st[0, i]
+                        aw[i] = st[1, i]
+                        aq[i] = st[2, i]
+                        at[i] = st[5, i]
+                else:
+                    f = hh if stage < 3 else h
+                    kp = k[stage - 1]
+                    for i in range(n):
+                        au[i] = st[0, i] + f * kp[0, i]
+                        aw[i] = st[1, i] + f * kp[1, i]
+                        aq[i] = st[2, i] + f * kp[2, i]
+                        at[i] = st[5, i] + f * kp[5, i]
+                ss, cc = sc[0], sc[1]
+                for i in range(n):
+                    ss[i] = math.sin(at[i])
+                    cc[i] = math.cos(at[i])
+                ks = k[stage]
+                o0, o1, o2, o3, o4, o5 = ks[0], ks[1], ks[2], ks[3], ks[4], ks[5]
+                for i in range(n):
+                    _deriv_into(cf, au[i], aw[i], aq[i], ss[i], cc[i], d[i],
+                                o0, o1, o2, o3, o4, o5, i)
+            # x + (h/6) * (k1 + 2 (k2 + k3) + k4), as rk4_step associates it.
+            for c in range(6):
+                sv, k1, k2, k3, k4 = st[c], k[0, c], k[1, c], k[2, c], k[3, c]
+                for i in range(n):
+                    sv[i] = sv[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        for i in range(n):
+            for c in range(6):
+                x_out[start + i, c] = st[c, i]
+            r_out[start + i] = d[i]
+
     @njit(cache=True)
     def _step_serial(
         x, rudder, command, tab, ext, has_ext, rate_limited, h, substeps, x_out, r_out
     ):  # pragma: no cover
-        for i in range(x.shape[0]):
+        M = x.shape[0]
+        if tab.shape[0] == 1 and not has_ext and M >= CHUNK_MIN:
+            for start in range(0, M, CHUNK):
+                _advance_chunk(start, min(CHUNK, M - start), x, rudder, command, tab,
+                               rate_limited, h, substeps, x_out, r_out)
+            return
+        for i in range(M):
             _advance(i, x, rudder, command, tab, ext, has_ext, rate_limited, h, substeps,
                      x_out, r_out)
 
@@ -322,7 +448,14 @@ if NUMBA_AVAILABLE:
     def _step_parallel(
         x, rudder, command, tab, ext, has_ext, rate_limited, h, substeps, x_out, r_out
     ):  # pragma: no cover
-        for i in prange(x.shape[0]):
+        M = x.shape[0]
+        if tab.shape[0] == 1 and not has_ext and M >= CHUNK_MIN:
+            for c in prange((M + CHUNK - 1) // CHUNK):
+                start = np.int64(c) * CHUNK
+                _advance_chunk(start, min(CHUNK, M - start), x, rudder, command, tab,
+                               rate_limited, h, substeps, x_out, r_out)
+            return
+        for i in prange(M):
             # prange's index is unsigned; make it signed so row selection stays integer.
             _advance(np.int64(i), x, rudder, command, tab, ext, has_ext, rate_limited, h,
                      substeps, x_out, r_out)

@@ -54,10 +54,12 @@ from ..dynamics.plant import THETA, Q, U, W, X, Z, coefficients, level_flight_st
 from ..faults.network import Network
 from ..sim.closed_loop import depth_rate
 from .config import REWARD_TERMS, EnvConfig
+from .fast_step import OUT_ROWS, FusedStep, resolve_backend
 
 __all__ = [
     "TERMINATION_REASONS",
     "FleetCore",
+    "NonFiniteActions",
     "ObservationLayout",
     "Snapshot",
     "StepResult",
@@ -68,6 +70,18 @@ __all__ = [
 #: Codes grow with priority: when several hold, the world reports the largest.
 TERMINATION_REASONS: tuple[str | None, ...] = (None, "max_pitch", "max_depth", "surface",
                                                 "non_finite")
+
+
+_new_result = object.__new__
+
+# rows of the fused step's output table (fast_step.OUT_ROWS)
+_ROW_REWARD, _ROW_INDIVIDUAL = OUT_ROWS.index("reward"), OUT_ROWS.index("individual")
+_ROW_TERMS = OUT_ROWS.index(REWARD_TERMS[0])
+_ROW_ZT, _ROW_PE = OUT_ROWS.index("z_tilde"), OUT_ROWS.index("pitch_error")
+assert OUT_ROWS[_ROW_TERMS:_ROW_TERMS + len(REWARD_TERMS)] == REWARD_TERMS
+assert OUT_ROWS[_ROW_TERMS + len(REWARD_TERMS):] == ("z_tilde", "pitch_error")
+assert max(_ROW_REWARD, _ROW_INDIVIDUAL) < _ROW_TERMS  # reset_into zeroes rows [0, terms end)
+assert REWARD_TERMS == ("depth", "pitch", "effort", "termination")  # agent_infos' literals
 
 
 @dataclass(frozen=True)
@@ -269,6 +283,11 @@ class StepResult(Snapshot):
     terminated: np.ndarray
     truncated: np.ndarray
     reason: np.ndarray
+    #: The fused path's output table (rows :data:`~.fast_step.OUT_ROWS`, each (B, N)),
+    #: of which ``reward``, ``individual``, ``terms``, ``z_tilde`` and ``pitch_error``
+    #: are row views; None on the numpy path.  Lets :func:`agent_infos` convert all
+    #: per-agent floats in one ``tolist``.
+    table: np.ndarray | None = field(default=None, kw_only=True, repr=False, compare=False)
 
     def replace_worlds(self, mask: np.ndarray, snap: Snapshot) -> None:
         """In place: worlds in ``mask`` take ``snap``'s values and a neutral outcome
@@ -283,6 +302,48 @@ class StepResult(Snapshot):
         self.terminated[mask] = False
         self.truncated[mask] = False
         self.reason[mask] = 0
+
+
+class NonFiniteActions(ValueError):
+    """``FleetCore.step(..., check_finite=True)``: an action is NaN or infinite; nothing
+    was changed.  ``finite`` (B, N) bool: which vehicles' actions are finite."""
+
+    def __init__(self, actions: np.ndarray) -> None:
+        self.finite = np.isfinite(actions).all(axis=-1)
+        bad = np.argwhere(~self.finite)
+        super().__init__(f"actions: must be finite; non-finite for (world, vehicle) "
+                         f"{[tuple(int(i) for i in ij) for ij in bad[:5]]}")
+
+
+class _FusedResult(StepResult):
+    """The :class:`StepResult` of the fused path.  It holds the output table (rows
+    :data:`~.fast_step.OUT_ROWS`) and makes the row views ``z_tilde``,
+    ``pitch_error``, ``individual``, ``terms`` and ``desired_depth`` when first read
+    (then they are ordinary attributes): the same values, fewer numpy calls for the
+    shells that do not read them.  ``dataclasses.fields``, ``replace``, ``asdict``,
+    ``repr``, pickling and ``replace_worlds`` see every field."""
+
+    def __getattr__(self, name: str) -> Any:  # only for attributes not yet made
+        d = self.__dict__
+        try:
+            tab = d["table"]
+        except KeyError:
+            raise AttributeError(name) from None
+        if name == "z_tilde":
+            value: Any = tab[_ROW_ZT]
+        elif name == "pitch_error":
+            value = tab[_ROW_PE]
+        elif name == "individual":
+            value = tab[_ROW_INDIVIDUAL]
+        elif name == "terms":
+            value = {"depth": tab[_ROW_TERMS], "pitch": tab[_ROW_TERMS + 1],
+                     "effort": tab[_ROW_TERMS + 2], "termination": tab[_ROW_TERMS + 3]}
+        elif name == "desired_depth":
+            value = d["_clock"][1]
+        else:
+            raise AttributeError(name)
+        d[name] = value
+        return value
 
 
 class FleetCore:
@@ -313,9 +374,17 @@ class FleetCore:
     true_vehicles : ndarray of Vehicle, shape (B, N), or None
         The plants drawn by the model mismatch at the last reset (None: the
         nominal ``vehicles``).
+    backend_used : str
+        ``"numba"`` (the fused step of :mod:`.fast_step`) or ``"numpy"`` (the
+        reference path); see :meth:`set_backend`.
+
+    ``backend``: ``"auto"`` (default: the fused numba step when numba is installed
+    and no fault is configured, else numpy), ``"numba"`` (raises ImportError without
+    numba, ValueError with faults) or ``"numpy"``.  Both paths give the same
+    results (``tests/test_fast_path.py``).
     """
 
-    def __init__(self, config: EnvConfig, n_worlds: int = 1) -> None:
+    def __init__(self, config: EnvConfig, n_worlds: int = 1, backend: str = "auto") -> None:
         if not isinstance(config, EnvConfig):
             raise TypeError(f"config: expected an EnvConfig, got {type(config).__name__}")
         if isinstance(n_worlds, bool) or not isinstance(n_worlds, (int, np.integer)) \
@@ -394,6 +463,20 @@ class FleetCore:
         self.message = np.zeros((B, N, M))
         self.steps = np.zeros(B, dtype=np.int64)
         self._initialised = False
+        self._action_shape = (B, N, self.action_dim)
+        self._fused: FusedStep | None = None
+        self.backend_used = "numpy"
+        self.set_backend(backend)
+
+    def set_backend(self, backend: str) -> str:
+        """Choose the step path (see the class docstring); returns the one used.
+
+        May be called at any time: the state is shared by both paths.
+        """
+        used = resolve_backend(backend, self._faulty)
+        self._fused = FusedStep(self) if used == "numba" else None
+        self.backend_used = used
+        return used
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -439,6 +522,12 @@ class FleetCore:
         Draw order: initial depths, model mismatch, disturbances, network, then
         the first measurement and delivery.
         """
+        self._reset_state(rng, mask, depths)
+        return self.snapshot()
+
+    def _reset_state(self, rng: np.random.Generator | None, mask: np.ndarray | None = None,
+                     depths: np.ndarray | None = None) -> None:
+        """``reset`` without building the snapshot."""
         m = np.ones(self.n_worlds, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if m.shape != (self.n_worlds,):
             raise ValueError(f"mask: expected shape ({self.n_worlds},), got {m.shape}")
@@ -487,7 +576,6 @@ class FleetCore:
         if self._kept_obs and n:
             with np.errstate(over="ignore", invalid="ignore"):
                 self._observe(None if every else m)
-        return self.snapshot()
 
     def _draw_plants(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """True vehicles for ``n`` worlds, object array (n, N), drawn by the model mismatch."""
@@ -501,25 +589,33 @@ class FleetCore:
         return out
 
     # ------------------------------------------------------------------- step
-    def step(self, actions: np.ndarray) -> StepResult:
+    def step(self, actions: np.ndarray, *, check_finite: bool = False) -> StepResult:
         """Advance every world by one control step.
 
         Parameters
         ----------
         actions : ndarray, shape (B, N, 1 + M)
             Normalised actions, clipped here to [-1, 1]: ``a[..., 0] * rudder_limit``
-            is the rudder command [rad], ``a[..., 1:]`` the message.  The shells
-            check finiteness (to name the agent); a NaN that reaches the core
-            makes the state non-finite and terminates the world.
+            is the rudder command [rad], ``a[..., 1:]`` the message.  A NaN that
+            reaches the core makes the state non-finite and terminates the world.
+        check_finite
+            Raise :class:`NonFiniteActions` (nothing changed) instead if an action
+            is not finite; the shells use it (and name the agent); on the fused path
+            the check costs nothing extra.
         """
         if not self._initialised:
             raise RuntimeError("FleetCore.step: call reset() first")
-        a = np.asarray(actions, dtype=float)
-        if a.shape != (self.n_worlds, self.n_vehicles, self.action_dim):
+        a = actions if type(actions) is np.ndarray and actions.dtype == np.float64 \
+            else np.asarray(actions, dtype=float)
+        if a.shape != self._action_shape:
             raise ValueError(
                 f"actions: expected shape (B, N, 1+M) = "
                 f"({self.n_worlds}, {self.n_vehicles}, {self.action_dim}), got {a.shape}"
             )
+        if self._fused is not None:
+            return self._fused_step(a, check_finite)
+        if check_finite and not np.isfinite(a).all():
+            raise NonFiniteActions(a)
         a = np.clip(a, -1.0, 1.0)
         command = a[..., 0] * self.rudder_limit
         self.message = a[..., 1:]
@@ -547,6 +643,53 @@ class FleetCore:
             terminated=terminated, truncated=truncated, reason=reason,
             disconnected=snap.disconnected, isolated=snap.isolated,
         )
+
+    def _fused_step(self, a: np.ndarray, check_finite: bool) -> StepResult:
+        """``step`` on the fused numba path (no fault configured): one compiled call."""
+        x, rudder, message, obs, tab, clock, reason, done, n_bad = self._fused.step(  # type: ignore
+            self.x, self.rudder, self.steps, np.ascontiguousarray(a), self.plant)
+        if check_finite and n_bad:
+            self.steps -= 1  # the kernel's only in-place change; its outputs are dropped
+            raise NonFiniteActions(a)
+        self.x, self.rudder, self.message = x, rudder, message
+        # StepResult(...) without the generated __init__ (15 keyword arguments) and with
+        # the row views that the shells rarely read made on first access (_FusedResult):
+        # together ~2 us of a ~14 us step at B = 1
+        res = _new_result(_FusedResult)
+        res.__dict__ = {
+            "obs": obs, "t": clock[0], "disconnected": None, "isolated": None,
+            "reward": tab[_ROW_REWARD], "terminated": done[0], "truncated": done[1],
+            "reason": reason, "table": tab, "_clock": clock, "_done": done,
+        }
+        return res
+
+    def reset_into(self, result: StepResult, rng: np.random.Generator | None,
+                   mask: np.ndarray) -> None:
+        """Autoreset: reset the worlds in ``mask`` and write their first snapshot into
+        ``result`` with a neutral outcome, in place.
+
+        The same as ``result.replace_worlds(mask, self.reset(rng, mask))``, which is
+        what the numpy path does; the fused path observes only the reset worlds.
+        """
+        if self._fused is None:
+            result.replace_worlds(mask, self.reset(rng, mask))
+            return
+        m = np.asarray(mask, dtype=bool)
+        self._reset_state(rng, m)
+        idx = np.flatnonzero(m)
+        self._fused.observe_into(self.x, np.ascontiguousarray(self.message), self.steps, idx,
+                                 result.obs, result.z_tilde, result.pitch_error, result.t,
+                                 result.desired_depth)
+        d = result.__dict__
+        if "_done" in d:  # a fused step's result: rows of one table, flags of one array
+            d["table"][:_ROW_TERMS + len(REWARD_TERMS), idx] = 0.0  # rewards and terms
+            d["_done"][:, idx] = False
+        else:
+            for arr in (result.reward, result.individual, *result.terms.values()):
+                arr[idx] = 0.0
+            result.terminated[idx] = False
+            result.truncated[idx] = False
+        result.reason[idx] = 0
 
     def _disturbed_plant_step(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The plant step with actuator delay, external forces and current (held over it)."""
@@ -603,6 +746,11 @@ class FleetCore:
         made at the last reset/step (measuring again would draw new noise and
         advance the network); without, it is computed from the current state.
         """
+        if self._fused is not None:
+            obs, err, clock = self._fused.observe(
+                np.ascontiguousarray(self.x), np.ascontiguousarray(self.message), self.steps)
+            return Snapshot(obs=obs, z_tilde=err[0], pitch_error=err[1], t=clock[0],
+                            desired_depth=clock[1])
         with np.errstate(over="ignore", invalid="ignore"):
             snap = self._snapshot()
         if self._kept_obs:
@@ -721,25 +869,30 @@ def agent_infos(snap: Snapshot, world: int = 0) -> list[dict]:
     (no usable input: the vehicle holds its last inbox, see
     :mod:`auv_coord_env.faults.network`), both bool.
     """
-    t = float(snap.t[world])
-    z_tilde = snap.z_tilde[world].tolist()
-    pitch_error = snap.pitch_error[world].tolist()
-    n = len(z_tilde)
+    t = float(snap.t.item(world))
     if isinstance(snap, StepResult):
-        columns = [snap.terms[k][world].tolist() for k in REWARD_TERMS]
-        reason = TERMINATION_REASONS[int(snap.reason[world])]
+        reason = TERMINATION_REASONS[snap.reason.item(world)]
+        if snap.table is not None:  # the fused path: one tolist for every float
+            rows = snap.table[_ROW_TERMS:, world].T.tolist()
+        else:
+            rows = np.stack([*(snap.terms[k][world] for k in REWARD_TERMS),
+                             snap.z_tilde[world], snap.pitch_error[world]], axis=-1).tolist()
     else:
-        columns = [[0.0] * n for _ in REWARD_TERMS]
         reason = None
+        zeros = [0.0] * len(REWARD_TERMS)
+        rows = [[*zeros, zt, pe] for zt, pe in zip(snap.z_tilde[world].tolist(),
+                                                  snap.pitch_error[world].tolist())]
+    # rows: per agent the REWARD_TERMS values, z_tilde, pitch_error (dict literals: the
+    # cheapest way to build N small dicts; the key order is REWARD_TERMS')
     infos: list[dict[str, Any]] = [
         {
             "t": t,
-            "z_tilde": z_tilde[i],
-            "pitch_error": pitch_error[i],
-            "reward_terms": dict(zip(REWARD_TERMS, (c[i] for c in columns))),
+            "z_tilde": zt,
+            "pitch_error": pe,
+            "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f},
             "termination_reason": reason,
         }
-        for i in range(n)
+        for d, p, e, f, zt, pe in rows
     ]
     if snap.disconnected is not None and snap.isolated is not None:
         disc, iso = snap.disconnected[world].tolist(), snap.isolated[world].tolist()

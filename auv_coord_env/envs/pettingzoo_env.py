@@ -15,7 +15,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
 from .config import EnvConfig
-from .core import FleetCore, agent_infos
+from .core import FleetCore, NonFiniteActions, agent_infos
 from .rendering import FleetRenderer
 
 __all__ = ["AUVCoordParallelEnv", "env", "parallel_env"]
@@ -157,7 +157,8 @@ class AUVCoordParallelEnv(ParallelEnv):
         s_low = np.full(self.core.state_dim, -np.inf)
         s_low[-1] = 0.0  # time
         self.state_space = gymnasium.spaces.Box(s_low, np.inf, dtype=np.float64)
-        self._actions = np.zeros((1, n, act_dim))
+        self._full_act_shape = (n, act_dim)
+        self._world_act_shape = (1, n, act_dim)
         self.np_random: np.random.Generator | None = None
         self._renderer: FleetRenderer | None = None
 
@@ -190,7 +191,37 @@ class AUVCoordParallelEnv(ParallelEnv):
             raise RuntimeError("step() called after the episode ended (or before reset()): "
                                "call reset()")
         names = self.possible_agents
-        buf = self._actions
+        # Fast path: one conversion of all actions; anything unusual (a missing or
+        # unknown agent, a wrong shape, a non-numeric value) goes to the checks below,
+        # which name the agent.
+        try:
+            buf = np.array([[actions[a] for a in names]], dtype=np.float64)  # (1, N, 1 + M)
+        except (KeyError, TypeError, ValueError):
+            buf = None
+        if buf is None or buf.shape != self._world_act_shape or len(actions) != len(names):
+            buf = self._checked_actions(actions)[None]
+        try:  # the core checks finiteness (free on its compiled path) before any change
+            res = self.core.step(buf, check_finite=True)
+        except NonFiniteActions as exc:
+            bad = names[int(np.flatnonzero(~exc.finite[0])[0])]
+            raise ValueError(
+                f"action of agent {bad!r}: must be finite, got {actions[bad]!r}") from None
+        term, trunc = res.terminated.item(0), res.truncated.item(0)  # Python bools
+        observations = dict(zip(names, res.obs[0]))  # row views, as obs[i]
+        rewards = dict(zip(names, res.reward.tolist()[0]))
+        terminations = dict.fromkeys(names, term)
+        truncations = dict.fromkeys(names, trunc)
+        infos = dict(zip(names, agent_infos(res)))
+        if term or trunc:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def _checked_actions(self, actions: dict[str, Any]) -> np.ndarray:
+        """The actions as an (N, 1 + M) array, or ValueError naming the agent."""
+        names = self.possible_agents
+        buf = np.empty(self._full_act_shape)
         for i, agent in enumerate(names):
             if agent not in actions:
                 raise ValueError(f"actions: missing the action of agent {agent!r}")
@@ -202,28 +233,11 @@ class AUVCoordParallelEnv(ParallelEnv):
                 raise ValueError(
                     f"action of agent {agent!r}: expected shape {self._act_shape}, got {a.shape}"
                 )
-            buf[0, i] = a
+            buf[i] = a
         if len(actions) != len(names):
             unknown = sorted(set(actions) - set(names), key=str)
             raise ValueError(f"actions: unknown agent(s) {unknown}; agents: {names}")
-        finite = np.isfinite(buf[0]).all(axis=-1)
-        if not finite.all():
-            bad = names[int(np.flatnonzero(~finite)[0])]
-            raise ValueError(f"action of agent {bad!r}: must be finite, got {actions[bad]!r}")
-
-        res = self.core.step(buf)
-        obs = res.obs[0]
-        term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
-        observations = {a: obs[i] for i, a in enumerate(names)}
-        rewards = dict(zip(names, res.reward[0].tolist()))
-        terminations = dict.fromkeys(names, term)
-        truncations = dict.fromkeys(names, trunc)
-        infos = dict(zip(names, agent_infos(res)))
-        if term or trunc:
-            self.agents = []
-        if self.render_mode == "human":
-            self.render()
-        return observations, rewards, terminations, truncations, infos
+        return buf
 
     def state(self) -> np.ndarray:
         """Global state, shape ``state_space.shape``: x (N*6), rudder (N), message (N*M), z_d,

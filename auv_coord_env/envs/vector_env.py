@@ -30,8 +30,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .config import EnvConfig
-from .core import FleetCore
+from .config import REWARD_TERMS, EnvConfig
+from .core import TERMINATION_REASONS, FleetCore, StepResult
 from .gym_envs import FleetDepthControlEnv, fleet_info, rudder_only_config
 from .rendering import FleetRenderer
 
@@ -134,8 +134,8 @@ class FleetVectorEnv(VectorEnv):
             raise ValueError(f"actions: not numeric ({exc})") from None
         if a.shape != (B, n):
             raise ValueError(f"actions: expected shape (num_envs, N) = ({B}, {n}), got {a.shape}")
-        finite = np.isfinite(a).all(axis=-1)
-        if not finite.all():
+        if not np.isfinite(a).all():  # (the per-world reduction only on failure: ~10x dearer)
+            finite = np.isfinite(a).all(axis=-1)
             raise ValueError(
                 f"actions: must be finite; non-finite in world(s) {np.flatnonzero(~finite).tolist()}"
             )
@@ -147,25 +147,25 @@ class FleetVectorEnv(VectorEnv):
             )
         res = self.core.step(a[..., None])
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and pending.any():
-            res.replace_worlds(pending, self.core.reset(self.np_random, pending))
+            self.core.reset_into(res, self.np_random, pending)
         done = res.terminated | res.truncated
         obs = res.obs.reshape(self._obs_shape)
-        rewards = res.individual.mean(axis=-1)
+        rewards = _world_mean(res.individual)
         terminated, truncated = res.terminated.copy(), res.truncated.copy()
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(B, None, dtype=object)
             for b in np.flatnonzero(done):  # only the worlds that just ended
                 final_obs[b] = obs[b].copy()
-            final_info = fleet_info(res)
-            res.replace_worlds(done, self.core.reset(self.np_random, done))
-            infos = fleet_info(res)
+            final_info = _step_info(res, copy=True)  # reset_into changes res next
+            self.core.reset_into(res, self.np_random, done)
+            infos = _step_info(res)
             # the neutral outcome of replace_worlds is for the info only: the
             # returned rewards and flags are the ending step's
             infos.update({"final_obs": final_obs, "_final_obs": done.copy(),
                           "final_info": final_info, "_final_info": done.copy()})
             self._autoreset = np.zeros(B, dtype=bool)
         else:
-            infos = fleet_info(res)
+            infos = _step_info(res)
             self._autoreset = done
         return obs, rewards, terminated, truncated, infos
 
@@ -186,3 +186,54 @@ class FleetVectorEnv(VectorEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+_REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
+
+
+def _same(a: np.ndarray) -> np.ndarray:
+    return a
+
+
+def _world_mean(individual: np.ndarray) -> np.ndarray:
+    """``individual.mean(axis=-1)`` (B, N) -> (B,), bit for bit, ~8x faster for small N.
+
+    numpy reduces a short contiguous row (fewer than 8 terms) with a plain left-to-right
+    loop, which is what adding the columns one after the other does (one vectorised add
+    per column instead of a reduction call per row); from 8 terms on its pairwise
+    summation differs, so ``mean`` itself is used there.  ``tests/test_fast_path.py``
+    checks the equality.
+    """
+    n = individual.shape[-1]
+    if n >= 8:
+        return individual.mean(axis=-1)
+    total = individual[:, 0] + 0.0  # numpy's sum starts from +0.0 (so -0.0 sums to +0.0)
+    for j in range(1, n):
+        total += individual[:, j]
+    return total / n
+
+
+def _step_info(res: StepResult, copy: bool = False) -> dict[str, Any]:
+    """``fleet_info(res)`` (the batched step info, same keys, values and dtypes), built
+    with fewer numpy calls: the reason names by one lookup into an object array, one
+    mask array copied for the ``"_key"`` entries.
+
+    ``res``'s arrays are made fresh by every ``FleetCore.step`` (never the core's state),
+    so the info may hold them; ``copy`` when ``res`` is changed afterwards (the final
+    info of a SAME_STEP autoreset)."""
+    terms = res.terms
+    c = np.copy if copy else _same
+    info: dict[str, Any] = {
+        "t": c(res.t),
+        "z_tilde": c(res.z_tilde),
+        "pitch_error": c(res.pitch_error),
+        "reward_terms": {k: c(terms[k]) for k in REWARD_TERMS},
+        "agent_rewards": c(res.individual),
+        # (most steps end no world: then no lookup)
+        "termination_reason": (_REASON_NAMES[res.reason] if res.reason.any()
+                               else np.full(res.reason.shape, None, dtype=object)),
+    }
+    ones = np.ones(res.t.shape[0], dtype=bool)
+    for key in list(info):
+        info[f"_{key}"] = ones.copy()
+    return info
