@@ -179,6 +179,15 @@ def test_fleet_gym_env_reports_disconnection_as_the_parallel_env():
         assert info["isolated"].tolist() == [False, out, False], k
     plain = gymnasium.make("auv_coord_env/FleetDepthControl-v0")
     assert "disconnected" not in plain.reset(seed=0)[1]  # no faults: no network status
+    # the batched vector env: the same status per world, (B, N), with its "_key" mask
+    v = gymnasium.make_vec("auv_coord_env/FleetDepthControl-v0", num_envs=2,
+                           vectorization_mode="vector_entry_point", topology=topo,
+                           episode_steps=60)
+    _, info = v.reset(seed=0)
+    for k in range(1, 25):
+        _, _, _, _, info = v.step(np.zeros(v.action_space.shape))
+        assert info["disconnected"].shape == (2, 3) and info["_disconnected"].all()
+        assert info["isolated"][:, 1].tolist() == [20 <= k < 40] * 2, k
 
 
 def test_markov_link_failures_report_disconnection():

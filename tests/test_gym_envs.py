@@ -231,3 +231,9 @@ def test_vector_env_render_and_pickle():
     a = np.full((2, 3), 0.2)
     np.testing.assert_array_equal(v.step(a)[0], clone.step(a)[0])
     v.close()
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True])
+def test_vector_env_names_num_envs_in_its_error(bad):
+    with pytest.raises(ValueError, match=r"num_envs: must be an integer >= 1"):
+        _make_vec(bad)

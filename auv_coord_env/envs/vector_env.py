@@ -97,6 +97,9 @@ class FleetVectorEnv(VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.config = cfg
         self.render_mode = cfg.render_mode
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs: must be an integer >= 1 (worlds), got {num_envs!r}")
         self.num_envs = int(num_envs)
         self.core = FleetCore(cfg, n_worlds=self.num_envs)
         self.layout = self.core.layout
@@ -233,6 +236,9 @@ def _step_info(res: StepResult, copy: bool = False) -> dict[str, Any]:
         "termination_reason": (_REASON_NAMES[res.reason] if res.reason.any()
                                else np.full(res.reason.shape, None, dtype=object)),
     }
+    if res.disconnected is not None:  # communication faults: the network's status
+        info["disconnected"] = np.copy(res.disconnected)
+        info["isolated"] = np.copy(res.isolated)
     ones = np.ones(res.t.shape[0], dtype=bool)
     for key in list(info):
         info[f"_{key}"] = ones.copy()
