@@ -70,10 +70,12 @@ bench: $(VENV)/.installed
 
 reproduce: main
 
-test: $(VENV)/.installed
+# The suite installs the rl extra too (CPU torch first), so that the Stable-Baselines3
+# checks, the training round trip and the shipped-model test run instead of skipping.
+test: $(VENV)/.installed-rl
 	$(PY) -m pytest -q
 
-test-slow: $(VENV)/.installed
+test-slow: $(VENV)/.installed-rl
 	$(PY) -m pytest -q -m slow
 
 lint: $(VENV)/.installed

@@ -19,7 +19,7 @@ import numpy as np
 
 from .config import REWARD_TERMS, EnvConfig
 from .core import TERMINATION_REASONS, FleetCore, Snapshot, StepResult, agent_infos
-from .rendering import FleetRenderer
+from .rendering import FleetRenderer, RendersWorld0
 
 __all__ = ["DepthControlEnv", "FleetDepthControlEnv", "fleet_info", "rudder_only_config"]
 
@@ -43,7 +43,7 @@ def rudder_only_config(owner: str, preset: str, config: EnvConfig | None,
     return cfg
 
 
-class _OneWorldEnv(gymnasium.Env):
+class _OneWorldEnv(RendersWorld0, gymnasium.Env):
     """Shared shell: FleetCore with one world, rudder-only actions."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
@@ -95,26 +95,6 @@ class _OneWorldEnv(gymnasium.Env):
             self.render()
         return (self._obs(res), self._reward(res), bool(res.terminated[0]),
                 bool(res.truncated[0]), self._info(res))
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gymnasium.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
-            )
-            return None
-        if self._renderer is None:
-            self._renderer = FleetRenderer(self.render_mode, fps=self.metadata["render_fps"])
-        return self._renderer.render(self.core, 0)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        return state
 
 
 class DepthControlEnv(_OneWorldEnv):

@@ -16,7 +16,7 @@ from pettingzoo.utils import parallel_to_aec
 
 from .config import EnvConfig
 from .core import FleetCore, NonFiniteActions, agent_infos
-from .rendering import FleetRenderer
+from .rendering import FleetRenderer, RendersWorld0
 
 __all__ = ["AUVCoordParallelEnv", "env", "parallel_env"]
 
@@ -29,7 +29,7 @@ def _build_config(config: EnvConfig | None, kwargs: dict[str, Any]) -> EnvConfig
     return config.replace(**kwargs) if kwargs else config
 
 
-class AUVCoordParallelEnv(ParallelEnv):
+class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
     """Coordinated depth control of an AUV fleet (Wang & Zhang 2018), one agent per vehicle.
 
     ## Description
@@ -243,26 +243,6 @@ class AUVCoordParallelEnv(ParallelEnv):
         """Global state, shape ``state_space.shape``: x (N*6), rudder (N), message (N*M), z_d,
         dz_d/dt, t."""
         return self.core.global_state()[0]
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gymnasium.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
-            )
-            return None
-        if self._renderer is None:
-            self._renderer = FleetRenderer(self.render_mode, fps=self.metadata["render_fps"])
-        return self._renderer.render(self.core, 0)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # a matplotlib figure does not travel
-        return state
 
 
 def parallel_env(**config: Any) -> AUVCoordParallelEnv:

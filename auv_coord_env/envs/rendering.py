@@ -23,7 +23,7 @@ from ..dynamics.plant import THETA, X, Z
 if TYPE_CHECKING:
     from .core import FleetCore
 
-__all__ = ["FleetRenderer"]
+__all__ = ["FleetRenderer", "RendersWorld0"]
 
 _NON_INTERACTIVE = {"agg", "pdf", "ps", "svg", "pgf", "cairo", "template"}
 _SIZE_IN = (6.4, 4.0)
@@ -157,3 +157,39 @@ def draw_world(ax: Any, core: FleetCore, world: int = 0) -> None:
     ax.set_title(f"t = {t:6.2f} s", fontsize=10)
     ax.legend(loc="lower right", fontsize=8)
     ax.figure.tight_layout()
+
+
+class RendersWorld0:
+    """``render`` / ``close`` / pickling of the single-world shells (PettingZoo, Gymnasium).
+
+    The shell sets ``render_mode``, ``metadata["render_fps"]``, ``core`` and
+    ``_renderer = None``; the renderer (a matplotlib figure) is made on the first
+    frame and is not pickled.
+    """
+
+    render_mode: str | None
+    metadata: dict[str, Any]
+    core: FleetCore
+    _renderer: FleetRenderer | None
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if self._renderer is None:
+            self._renderer = FleetRenderer(self.render_mode, fps=self.metadata["render_fps"])
+        return self._renderer.render(self.core, 0)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # a matplotlib figure does not travel
+        return state
