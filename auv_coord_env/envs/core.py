@@ -873,15 +873,19 @@ def agent_infos(snap: Snapshot, world: int = 0) -> list[dict]:
     if isinstance(snap, StepResult):
         reason = TERMINATION_REASONS[snap.reason.item(world)]
         if snap.table is not None:  # the fused path: one tolist for every float
-            rows = snap.table[_ROW_TERMS:, world].T.tolist()
+            sub = snap.table[_ROW_TERMS:, world]
+            # few agents: one list per agent is cheapest; many: one list per quantity
+            # (N lists per step made the cyclic GC run often enough to cost ~30 % at
+            # N = 1,000, and grow faster than N)
+            rows: Any = sub.T.tolist() if sub.shape[1] < 64 else zip(*sub.tolist())
         else:
-            rows = np.stack([*(snap.terms[k][world] for k in REWARD_TERMS),
-                             snap.z_tilde[world], snap.pitch_error[world]], axis=-1).tolist()
+            rows = zip(*(snap.terms[k][world].tolist() for k in REWARD_TERMS),
+                       snap.z_tilde[world].tolist(), snap.pitch_error[world].tolist())
     else:
         reason = None
-        zeros = [0.0] * len(REWARD_TERMS)
-        rows = [[*zeros, zt, pe] for zt, pe in zip(snap.z_tilde[world].tolist(),
-                                                  snap.pitch_error[world].tolist())]
+        zeros = [0.0] * snap.z_tilde.shape[-1]
+        rows = zip(*([zeros] * len(REWARD_TERMS)), snap.z_tilde[world].tolist(),
+                   snap.pitch_error[world].tolist())
     # rows: per agent the REWARD_TERMS values, z_tilde, pitch_error (dict literals: the
     # cheapest way to build N small dicts; the key order is REWARD_TERMS')
     infos: list[dict[str, Any]] = [
