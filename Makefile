@@ -71,11 +71,14 @@ bench: $(VENV)/.installed
 reproduce: main
 
 # The suite installs the rl extra too (CPU torch first), so that the Stable-Baselines3
-# checks, the training round trip and the shipped-model test run instead of skipping.
-test: $(VENV)/.installed-rl
+# checks, the training round trip and the shipped-model test run instead of skipping;
+# if that install fails, those tests skip (and say so) and the rest still runs.
+test: $(VENV)/.installed
+	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra (torch==2.13.0, stable-baselines3); its tests will skip"
 	$(PY) -m pytest -q
 
-test-slow: $(VENV)/.installed-rl
+test-slow: $(VENV)/.installed
+	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra; its tests will skip"
 	$(PY) -m pytest -q -m slow
 
 lint: $(VENV)/.installed

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 
 
+# argparse types: a bad value gives "argument --NAME: <message>" (ArgumentTypeError)
 def _positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
     return value
 
 
@@ -72,18 +77,22 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _timesteps(text: str) -> int:
-    value = float(text)  # accepts 1e6
-    if not value.is_integer() or value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+def _integer(text: str, low: int) -> int:
+    try:
+        value = float(text)  # accepts 1e6
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value.is_integer() and value >= low):
+        raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
     return int(value)
 
 
+def _positive_int(text: str) -> int:
+    return _integer(text, 1)
+
+
 def _nonnegative_int(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return value
+    return _integer(text, 0)
 
 
 def _add_train_parser(sub: argparse._SubParsersAction) -> None:
@@ -101,7 +110,7 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--env", required=True, choices=list(ENV_IDS), metavar="ENV",
                     help=f"env id: one of {', '.join(ENV_IDS)} (auv_coord_v0: the PettingZoo "
                     "env, one policy shared by all agents)")
-    tr.add_argument("--timesteps", type=_timesteps, default=None,
+    tr.add_argument("--timesteps", type=_positive_int, default=None,
                     help="total environment steps, summed over sub-envs (default: the "
                     "config's n_timesteps; with --resume, the total to reach)")
     tr.add_argument("--seed", type=_nonnegative_int, default=0, help="random seed (default 0)")
@@ -111,7 +120,7 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--resume", default=None, metavar="CHECKPOINT",
                     help="checkpoint zip (or run directory) to continue from; its "
                     "VecNormalize statistics are restored and the step count continues")
-    tr.add_argument("--n-envs", type=_timesteps, default=None, metavar="B",
+    tr.add_argument("--n-envs", type=_positive_int, default=None, metavar="B",
                     help="parallel envs (auv_coord_v0: worlds, each of N agents)")
     tr.add_argument("--env-config", default=None, metavar="FILE",
                     help="YAML mapping of env config keys (e.g. {preset: chain5}); "
@@ -121,8 +130,8 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
                     "applied last")
     tr.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
                     help="override config-section keys (e.g. learning_rate=1e-4 gamma=0.998)")
-    tr.add_argument("--checkpoint-freq", type=_timesteps, default=None, metavar="STEPS",
-                    help="steps between checkpoints (default: a tenth of the run)")
+    tr.add_argument("--checkpoint-freq", type=_positive_int, default=None, metavar="STEPS",
+                    help="steps between checkpoints (default: a tenth of the run, at least 10000)")
     tr.add_argument("--eval-freq", type=_nonnegative_int, default=0, metavar="STEPS",
                     help="steps between paper-scenario evaluations logged to TensorBoard "
                     "(auv_coord_v0 only; default 0 = off)")
@@ -132,9 +141,9 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
                      help="force the progress bar (default: on for a terminal, off under CI)")
     bar.add_argument("--no-progress-bar", dest="progress_bar", action="store_false")
     tr.add_argument("--overwrite", action="store_true", help="replace an existing model in --out")
-    tr.add_argument("--threads", type=_timesteps, default=1,
+    tr.add_argument("--threads", type=_positive_int, default=1,
                     help="torch threads (default 1)")
-    tr.add_argument("--verbose", type=_nonnegative_int, default=0, help="SB3 verbosity (0-2)")
+    tr.add_argument("--verbose", type=_nonnegative_int, default=0, help="SB3 verbosity (0 none, 1 info, 2 debug)")
 
 
 def _train(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
@@ -181,11 +190,13 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                         "(10/12/8 m), paper_uncertain, paper_faults (paper with the faults of "
                         "chain5_faults.yaml), an env preset (chain5, single), a shipped "
                         "scenario name or a scenario file (default paper)")
-    common.add_argument("--episodes", type=_timesteps, default=10, metavar="K",
+    common.add_argument("--episodes", type=_positive_int, default=10, metavar="K",
                         help="episodes per scenario (and condition) (default 10)")
     common.add_argument("--seed", type=_nonnegative_int, default=0, metavar="S",
-                        help="master seed; episode e of scenario s has seed f(S, s, e) "
-                        "(default 0)")
+                        help="master seed; episode e of scenario s has seed f(S, s, e), "
+                        "which fixes its initial depths; in the batched run the fault draws "
+                        "of a scenario's K episodes come from one generator (they depend on "
+                        "K; --no-batch replays each episode exactly) (default 0)")
     common.add_argument("--out", required=True, help="output directory")
     common.add_argument("--duration", type=_positive_float, default=None,
                         help="episode length in seconds for every scenario (default: each "

@@ -134,6 +134,9 @@ def list_scenarios() -> list[str]:
 
 
 def _read(path: Path) -> dict[str, Any]:
+    if path.suffix.lower() not in _SUFFIXES:
+        raise ValueError(f"scenario: {path}: expected a YAML or JSON file (suffix one of "
+                         f"{list(_SUFFIXES)}), got suffix {path.suffix!r}")
     text = path.read_text()
     try:
         data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)

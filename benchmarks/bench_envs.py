@@ -279,7 +279,6 @@ def section_vector(args) -> list[dict]:
     rows = []
     for b in (1024, 4096):
         peers = [vmas_contender(b, args.seed, None)]
-        import torch  # noqa: F401  (vmas present: torch is)
         if peers[0] is not None:
             peers.append(vmas_contender(b, args.seed, 1))
         serial = ours_vector(b, args.seed, False, f"ours FleetVectorEnv, {b} worlds x 3, "

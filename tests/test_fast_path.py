@@ -323,6 +323,7 @@ def test_fused_step_result_has_every_field():
 def test_check_finite_raises_and_changes_nothing():
     from auv_coord_env.envs.core import NonFiniteActions
 
+    unchecked = {}
     for backend in ("numpy", "numba") if fast_step.NUMBA_AVAILABLE else ("numpy",):
         core = FleetCore(EnvConfig.from_kwargs(preset="paper"), n_worlds=2, backend=backend)
         core.reset(None)
@@ -335,8 +336,13 @@ def test_check_finite_raises_and_changes_nothing():
         assert err.value.finite.tolist() == [[True] * 3, [True, True, False]]
         for arr, old in zip((core.x, core.rudder, core.message, core.steps), before):
             np.testing.assert_array_equal(arr, old)
-        res = core.step(a)  # unchecked: the core treats it as numpy does
-        assert res.terminated.tolist() in ([False, True], [False, False])
+        res = core.step(a)  # unchecked: np.clip maps the inf message to 1 on both paths
+        assert res.terminated.tolist() == [False, False]
+        assert core.message[1, 2, 0] == 1.0
+        unchecked[backend] = (core.x.copy(), np.asarray(res.reward).copy())
+    if len(unchecked) == 2:
+        for got, want in zip(unchecked["numba"], unchecked["numpy"]):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 7, 8, 13])

@@ -624,6 +624,24 @@ class EnvConfig:
         setf(self, "topology", _topology(self.topology, g.adjacency, n))
         setf(self, "disturbances", _disturbances(self.disturbances))
         setf(self, "model_mismatch", _model_mismatch(self.model_mismatch))
+        table = self.link_faults.link_delay_steps  # type: ignore[union-attr]
+        if table is not None:
+            if len(table) != n + 1:
+                raise ValueError(
+                    f"link_faults.link_delay_steps: expected an (N+1) x (N+1) = ({n + 1}, "
+                    f"{n + 1}) table for the {n} vehicles (node 0 = v0), got {len(table)} rows"
+                )
+            if any(table[i][i] for i in range(n + 1)):
+                raise ValueError("link_faults.link_delay_steps: the diagonal must be 0 (no "
+                                 "vehicle sends to itself)")
+        zg_bound = self.model_mismatch.z_g  # type: ignore[union-attr]
+        if zg_bound > 0:  # the bound must keep every drawn vehicle bottom-heavy
+            margin = min(v.z_g - v.z_b for v in self.vehicles)
+            if zg_bound >= margin:
+                raise ValueError(
+                    f"model_mismatch.z_g: must be < z_g - z_b = {margin:g} m of the fleet's "
+                    f"vehicles (a drawn vehicle must stay bottom-heavy), got {zg_bound:g} m"
+                )
         if self.scenario is not None:
             if not isinstance(self.scenario, (str, PathLike)):
                 raise TypeError(f"scenario: expected a file path, got {self.scenario!r}")

@@ -171,7 +171,6 @@ METRICS: tuple[Metric, ...] = (
            "last sample", "{:.3g}"),
 )
 
-_METRIC_BY_COLUMN = {m.column: m for m in METRICS}
 
 #: Columns of ``results.csv``, in order.
 CSV_COLUMNS: tuple[str, ...] = (
@@ -429,7 +428,9 @@ def resolve_policy(spec: str) -> PolicySpec:
             f"then pip install -e '.[rl]'): {exc}"
         ) from exc
     algo = learned.config.algo if learned.config is not None else None
-    if algo is not None and algo != prefix:
+    if algo is None:  # a bare checkpoint zip: the loaded model's class tells
+        algo = type(learned.model).__name__.lower()
+    if algo != prefix:
         raise ValueError(f"policies: {name!r}: the run at {path!r} was trained with {algo!r}, "
                          f"not {prefix!r}; use {algo}:{path}")
     return PolicySpec(name, prefix, p, learned)
