@@ -515,7 +515,9 @@ class FleetCore:
             only when the initial depths are fixed or given and no fault is on).
         mask
             Bool array (B,): the worlds to reset (for autoreset).  The other
-            worlds keep their state, fault states included.
+            worlds keep their state, fault states included.  With faults, the
+            first reset always resets every world (fault states exist for all
+            worlds or none), so ``depths`` must then be given for all B worlds.
         depths
             Optional initial depths (n_reset, N) [m] overriding the config.
 
