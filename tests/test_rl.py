@@ -315,3 +315,17 @@ def test_short_paper_training_survives_the_paper_episode(tmp_path):
                    tensorboard=False)
     assert res.eval["termination_reason"] is None and res.eval["duration"] == 300.0
     assert res.eval["max_abs_rudder_deg"] <= 15.0 + 1e-9
+
+
+def test_shipped_fault_trained_model_flies_a_faulty_paper_env():
+    path = SHIPPED.parent / "ppo_paper_faults"
+    assert {"model.zip", "config.yaml", "run.yaml", "TRAINING.md"} <= {p.name for p in path.iterdir()}
+    cfg = yaml.safe_load((path / "config.yaml").read_text())
+    assert cfg["env_kwargs"]["link_faults"]["delay_steps"] == 4  # it was trained with faults
+    pol = LearnedPolicy.load(path)
+    env = auv_coord_env.parallel_env(preset="paper", link_faults={"delay_steps": 10})
+    obs, _ = env.reset(seed=0)
+    for _ in range(200):
+        obs, _, terms, _, infos = env.step(pol.act(obs))
+        assert not any(terms.values())
+    assert all(np.isfinite(o).all() for o in obs.values())
