@@ -89,6 +89,20 @@ class PackedStep(NamedTuple):
     done: np.ndarray
 
 
+def _check_layout(L: object) -> None:
+    """The kernels write the observation at fixed indices (``_observe_world``): refuse a
+    layout that differs from them (``ObservationLayout`` stays the one definition)."""
+    own = ("DEPTH", "PITCH", "PITCH_RATE", "HEAVE", "SURGE", "LEADER_CONNECTED",
+           "LEADER_WEIGHT", "DESIRED_DEPTH", "DESIRED_DEPTH_RATE")
+    slot = ("SLOT_VALID", "SLOT_WEIGHT", "SLOT_AGE", "SLOT_DEPTH", "SLOT_DEPTH_RATE",
+            "SLOT_PITCH", "SLOT_PITCH_RATE", "SLOT_MESSAGE")
+    if (tuple(getattr(L, n) for n in own) != tuple(range(9)) or L.SLOTS_START != 9  # type: ignore[attr-defined]
+            or tuple(getattr(L, n) for n in slot) != tuple(range(8))
+            or L.SLOT_BASE_DIM != 7):  # type: ignore[attr-defined]
+        raise RuntimeError("fast_step: ObservationLayout changed; update _observe_world's "
+                           "indices (or use backend='numpy')")
+
+
 def resolve_backend(backend: str, faulty: bool) -> str:
     """``"numba"`` or ``"numpy"``: the path a core with this backend setting takes."""
     if backend not in BACKENDS:
@@ -120,6 +134,7 @@ class FusedStep:
     def __init__(self, core: FleetCore, parallel: bool | None = None) -> None:
         if not NUMBA_AVAILABLE:  # pragma: no cover - guarded by resolve_backend
             raise ImportError("FusedStep needs numba")
+        _check_layout(core.layout)
         B, N = core.n_worlds, core.n_vehicles
         cfg = core.config
         self.n_worlds, self.n_vehicles = B, N
