@@ -69,9 +69,10 @@ _FORBIDDEN = {
     "scenario": "scenario files do not nest",
 }
 
-#: Scripted controllers of ``auv-coord simulate`` (names of ``baselines.make_policy``).
-#: Scripted controllers of ``simulate``: the paper's sgn laws, the same with the
-#: boundary layer phi = k dt (``docs/reproduction.md``), and the cascaded PID.
+#: Scripted controllers of ``auv-coord simulate`` and the benchmark: the paper's sgn
+#: laws, the same with the boundary layer phi = k dt, and the cascaded PID; the names
+#: of ``baselines.make_policy`` (``baselines.POLICY_NAMES``; the core does not import
+#: baselines, a test checks that the two agree).
 CONTROLLERS = ("smc", "asmc", "smc-bl", "asmc-bl", "pid")
 
 _SUFFIXES = (".yaml", ".yml", ".json")
@@ -268,12 +269,7 @@ def run_scenario(
     if seed is None:
         seed = 0 if sc.seed is None else sc.seed
     core = FleetCore(cfg, n_worlds=1)
-    if controller.endswith("-bl"):
-        from .control.smc import SMCGains
-
-        # phi = k dt: the narrowest layer whose one-step switching term does not overshoot
-        policy_kwargs.setdefault("smc", SMCGains(boundary_layer=SMCGains().k * core.dt))
-    policy = make_policy(controller.removesuffix("-bl"), core, **policy_kwargs)
+    policy = make_policy(controller, core, **policy_kwargs)
     snap = core.reset(np.random.default_rng(seed))
     policy.reset()
     limit = core.rudder_limit

@@ -14,7 +14,7 @@ from auv_coord_env.envs.core import ObservationLayout
 from .pid import PIDPolicy
 from .scripted import ASMCPolicy, ScriptedPolicy, SMCPolicy, env_knowledge
 
-__all__ = ["POLICIES", "ASMCPolicy", "PIDPolicy", "SMCPolicy", "ScriptedPolicy",
+__all__ = ["POLICIES", "POLICY_NAMES", "ASMCPolicy", "PIDPolicy", "SMCPolicy", "ScriptedPolicy",
            "env_knowledge", "make_policy"]
 
 #: Policy classes by name.
@@ -25,18 +25,32 @@ POLICIES: dict[str, type[ScriptedPolicy]] = {
 }
 
 
+#: Every name :func:`make_policy` takes: the classes, and the sliding-mode ones with the
+#: boundary layer ``phi = k dt`` (``"-bl"``; ``docs/reproduction.md``).
+POLICY_NAMES: tuple[str, ...] = ("smc", "asmc", "smc-bl", "asmc-bl", "pid")
+
+
 def make_policy(name: str, env_or_layout: Any, **kw: Any) -> ScriptedPolicy:
-    """The policy ``name`` (``"smc"``, ``"asmc"`` or ``"pid"``) for an env or a layout.
+    """The policy ``name`` (one of :data:`POLICY_NAMES`) for an env or a layout.
+
+    ``"smc-bl"`` / ``"asmc-bl"``: the SMC / adaptive SMC with the boundary layer
+    ``phi = k dt``, the narrowest whose one-step switching term does not overshoot
+    (a ``smc=`` gains keyword overrides it).
 
     With an env, ``kw`` are the keywords of ``from_env`` (``model=`` and the gains; see
     :func:`env_knowledge` for what is read from the env).  With an
     :class:`ObservationLayout`, ``kw`` must hold the constructor's ``model``, ``dt`` and
     ``rudder_limit`` (and optionally the gains).  Unknown keywords raise ``TypeError``.
     """
-    try:
-        cls = POLICIES[name]
-    except (KeyError, TypeError):
-        raise ValueError(f"name: unknown policy {name!r}; allowed: {sorted(POLICIES)}") from None
+    if name not in POLICY_NAMES:
+        raise ValueError(f"name: unknown policy {name!r}; allowed: {list(POLICY_NAMES)}")
+    cls = POLICIES[name.removesuffix("-bl")]
+    if name.endswith("-bl") and "smc" not in kw:
+        from auv_coord_env.control.smc import SMCGains
+
+        dt = kw["dt"] if isinstance(env_or_layout, ObservationLayout) \
+            else env_knowledge(env_or_layout)["dt"]
+        kw["smc"] = SMCGains(boundary_layer=SMCGains().k * dt)
     if isinstance(env_or_layout, ObservationLayout):
         return cls(layout=env_or_layout, **kw)
     return cls.from_env(env_or_layout, **kw)

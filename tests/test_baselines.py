@@ -302,3 +302,19 @@ def test_make_policy():
         make_policy("pid", e, bogus=1.0)
     with pytest.raises(TypeError):
         make_policy("smc", e.layout, model=PAPER_AUV, dt=0.05)  # rudder_limit missing
+
+
+def test_policy_names_are_one_list_and_bl_is_the_boundary_layer():
+    from auv_coord_env.experiments.benchmark import SCRIPTED_POLICIES
+    from auv_coord_env.scenario import CONTROLLERS
+    from baselines import POLICY_NAMES, make_policy
+
+    assert POLICY_NAMES == CONTROLLERS == SCRIPTED_POLICIES
+    import auv_coord_env
+
+    env = auv_coord_env.parallel_env(preset="paper")
+    bl = make_policy("asmc-bl", env)
+    assert bl.smc.boundary_layer == pytest.approx(bl.smc.k * env.core.dt) and env.core.dt > 0
+    assert make_policy("asmc", env).smc.boundary_layer == 0
+    with pytest.raises(ValueError, match="unknown policy 'lqr'"):
+        make_policy("lqr", env)

@@ -66,6 +66,7 @@ from ..dynamics.plant import THETA, Z
 from ..dynamics.vehicle import PAPER_AUV, Vehicle
 from ..envs.config import PRESETS, EnvConfig
 from ..envs.core import TERMINATION_REASONS, FleetCore
+from ..scenario import CONTROLLERS
 
 __all__ = [
     "BUILTIN_SCENARIOS",
@@ -91,7 +92,7 @@ __all__ = [
 ]
 
 #: Names of the scripted policies.
-SCRIPTED_POLICIES: tuple[str, ...] = ("smc", "asmc", "smc-bl", "asmc-bl", "pid")
+SCRIPTED_POLICIES: tuple[str, ...] = CONTROLLERS  # baselines.POLICY_NAMES (a test checks)
 
 #: Prefixes of learned policies, ``<prefix>:PATH``.
 LEARNED_PREFIXES: tuple[str, ...] = ("ppo", "sac")
@@ -354,17 +355,11 @@ def _bind_scripted(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenari
                    ) -> BoundPolicy:
     from baselines import make_policy
 
-    from ..control.smc import SMCGains
-
-    base = spec.kind.removesuffix("-bl")
     kw: dict[str, Any] = {}
     if scenario.model is not None:
         kw["model"] = scenario.model
-    if spec.kind.endswith("-bl"):
-        # phi = k dt: the narrowest layer whose one-step switching term does not overshoot
-        kw["smc"] = SMCGains(boundary_layer=SMCGains().k * core.dt)
     try:
-        policy = make_policy(base, core, **kw)
+        policy = make_policy(spec.kind, core, **kw)  # "-bl": boundary layer phi = k dt
     except ValueError as exc:
         raise NotApplicable(f"{spec.name} on {scenario.name}: {exc}") from None
     return BoundPolicy(policy, policy.reset)
