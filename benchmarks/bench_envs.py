@@ -656,9 +656,18 @@ def step_phases(env, actions: dict) -> dict[str, float]:
     core.reset(env.np_random)
     res = core.step(buf)
     if core._fused is not None:
-        f, x, r, st = core._fused, core.x, core.rudder, core.steps
+        f = core._fused
+        # on copies of the state (the kernel advances it in place), reset to the same
+        # state before every call: the copies cost ~0.3 us of the figure
+        x0, r0, m0, s0 = core.x.copy(), core.rudder.copy(), core.message.copy(), core.steps
+        x, r, m, st = x0.copy(), r0.copy(), m0.copy(), s0.copy()
+
+        def kernel_call() -> None:
+            x[...], r[...], m[...], st[...] = x0, r0, m0, s0
+            f.step(x, r, m, st, buf, core.plant, True)
+
         out["fused kernel call (FusedStep.step: numba dispatch + the compiled step)"] = \
-            _time_calls(lambda: f.step(x, r, st.copy(), buf, core.plant))
+            _time_calls(kernel_call)
     else:
         command = np.clip(buf, -1, 1)[..., 0] * core.rudder_limit
         out["plant: actuator + RK4 (integrate.step)"] = _time_calls(

@@ -275,8 +275,6 @@ def test_returned_arrays_are_fresh_every_step():
     e = parallel_env(preset="paper")
     obs, _ = e.reset(seed=0)
     kept = {a: o.copy() for a, o in obs.items()}
-    x_before = e.core.x
-    x_copy = x_before.copy()
     shape = e.action_space("auv_1").shape
     o1 = e.step({a: np.full(shape, 0.5) for a in e.agents})[0]
     k1 = {a: o.copy() for a, o in o1.items()}
@@ -284,7 +282,25 @@ def test_returned_arrays_are_fresh_every_step():
     for a in obs:
         np.testing.assert_array_equal(obs[a], kept[a])
         np.testing.assert_array_equal(o1[a], k1[a])
-    np.testing.assert_array_equal(x_before, x_copy)
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_state_buffers_advance_in_place_on_both_paths(backend):
+    """The documented contract of FleetCore.x / rudder / message / steps: the same arrays,
+    advanced in place by step (so a caller must copy to keep a value)."""
+    if backend == "numba" and not fast_step.NUMBA_AVAILABLE:
+        pytest.skip("numba not installed")
+    core = FleetCore(EnvConfig.from_kwargs(preset="paper"), n_worlds=2, backend=backend)
+    core.reset(None)
+    bufs = (core.x, core.rudder, core.message, core.steps)
+    before = [b.copy() for b in bufs]
+    acts = np.full((2, 3, core.action_dim), 0.5)
+    core.step(acts)
+    for buf, now, old in zip(bufs, (core.x, core.rudder, core.message, core.steps), before):
+        assert now is buf and now.flags.c_contiguous
+        assert not np.array_equal(now, old)
+    np.testing.assert_array_equal(core.message, 0.5)
+    np.testing.assert_array_equal(core.steps, 1)
 
 
 @needs_numba

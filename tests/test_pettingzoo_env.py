@@ -125,7 +125,7 @@ def test_seeded_rollouts_are_identical_with_random_initial_depths():
     o2, i2 = e2.reset(seed=123)
     _assert_same(o1, o2)
     assert i1 == i2
-    depths = e1.core.x[0, :, Z]
+    depths = e1.core.x[0, :, Z].copy()  # the state buffer advances in place
     assert np.all((depths >= 5.0) & (depths < 15.0)) and np.unique(depths).size == 5
     r1, r2 = np.random.default_rng(0), np.random.default_rng(0)
     for _ in range(30):

@@ -73,6 +73,7 @@ TERMINATION_REASONS: tuple[str | None, ...] = (None, "max_pitch", "max_depth", "
 
 
 _new_result = object.__new__
+_FLOAT64 = np.dtype(np.float64)
 
 # rows of the fused step's output table (fast_step.OUT_ROWS)
 _ROW_REWARD, _ROW_INDIVIDUAL = OUT_ROWS.index("reward"), OUT_ROWS.index("individual")
@@ -366,6 +367,12 @@ class FleetCore:
         The message part of each vehicle's last action (zeros after reset).
     steps : ndarray, shape (B,), int64
         Control steps since each world's reset; time is ``steps * control_dt``.
+
+        ``x``, ``rudder``, ``message`` and ``steps`` are the state buffers (float64
+        / int64, C order): ``step`` and ``reset`` update them **in place**, on both
+        paths, so copy them to keep a value.  (The fused kernel writes the new
+        state over the old one; fresh state arrays cost ~0.6 us of a ~12 us step.)
+        The step's outputs (observations, rewards, flags) are fresh arrays.
     network : Network or None
         The communication fault model (None: ideal delivery through ``slots``);
         ``network.status()`` has the full link state of the last delivery.
@@ -607,7 +614,9 @@ class FleetCore:
         """
         if not self._initialised:
             raise RuntimeError("FleetCore.step: call reset() first")
-        a = actions if type(actions) is np.ndarray and actions.dtype == np.float64 \
+        # (the identity test is the cheap form of ``dtype == float64``; an equal dtype
+        # that is another object takes asarray, which returns the array itself)
+        a = actions if type(actions) is np.ndarray and actions.dtype is _FLOAT64 \
             else np.asarray(actions, dtype=float)
         if a.shape != self._action_shape:
             raise ValueError(
@@ -620,17 +629,20 @@ class FleetCore:
             raise NonFiniteActions(a)
         a = np.clip(a, -1.0, 1.0)
         command = a[..., 0] * self.rudder_limit
-        self.message = a[..., 1:]
+        # the state arrays are advanced in place on both paths (the fused kernel's way)
+        self.message[...] = a[..., 1:]
         # The plant is time invariant (t is only part of the common signature), so
         # one t serves worlds whose clocks differ.  A world that diverged is
         # terminated below; its overflow warnings are not news.
         with np.errstate(over="ignore", invalid="ignore"):
             if self._faulty:
-                self.x, self.rudder = self._disturbed_plant_step(command)
+                x, rudder = self._disturbed_plant_step(command)
             else:
-                self.x, self.rudder = plant_step(
+                x, rudder = plant_step(
                     self.x, self.rudder, command, self.plant, self.dt, self.substeps
                 )
+            self.x[...] = x
+            self.rudder[...] = rudder
             self.steps += 1
             if self._kept_obs:
                 self._observe(None)
@@ -647,13 +659,13 @@ class FleetCore:
         )
 
     def _fused_step(self, a: np.ndarray, check_finite: bool) -> StepResult:
-        """``step`` on the fused numba path (no fault configured): one compiled call."""
-        x, rudder, message, obs, tab, clock, reason, done, n_bad = self._fused.step(  # type: ignore
-            self.x, self.rudder, self.steps, np.ascontiguousarray(a), self.plant)
-        if check_finite and n_bad:
-            self.steps -= 1  # the kernel's only in-place change; its outputs are dropped
+        """``step`` on the fused numba path (no fault configured): one compiled call that
+        advances x, rudder, message and steps in place."""
+        obs, tab, clock, reason, done, n_bad = self._fused.step(  # type: ignore[union-attr]
+            self.x, self.rudder, self.message, self.steps,
+            a if a.flags.c_contiguous else np.ascontiguousarray(a), self.plant, check_finite)
+        if n_bad and check_finite:  # nothing was changed
             raise NonFiniteActions(a)
-        self.x, self.rudder, self.message = x, rudder, message
         # StepResult(...) without the generated __init__ (15 keyword arguments) and with
         # the row views that the shells rarely read made on first access (_FusedResult):
         # together ~2 us of a ~14 us step at B = 1

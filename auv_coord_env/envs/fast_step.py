@@ -17,8 +17,9 @@ Why: on the ideal path the numpy core spends ~60 numpy calls per step (~1 us eac
 whatever the array size), so one world of 3 vehicles ran at ~1,700 steps/s; the
 physics itself is ~1 us of that.  See ``benchmarks/RESULTS.md`` (profiling notes).
 
-Outputs are written into arrays allocated fresh for every step (the shells hand
-them to the user, who may keep them); see :class:`PackedStep` for the layout.
+The state (x, rudder, message, steps) is advanced in place; the outputs are written
+into arrays allocated fresh for every step (the shells hand them to the user, who
+may keep them); see :class:`PackedStep` for the layout.
 
 numba is optional (the ``fast`` extra).  Without it :data:`NUMBA_AVAILABLE` is
 False and ``FleetCore`` takes its numpy path; ``backend="numpy"`` forces that path
@@ -67,7 +68,37 @@ _REWARD, _INDIVIDUAL, _T_DEPTH, _T_PITCH, _T_EFFORT, _T_TERM, _ZT, _PE = range(l
 # dispatcher costs ~70 ns per argument).
 (_F_H, _F_DT, _F_WD, _F_WP, _F_WE, _F_WT, _F_TEAM, _F_DSCALE, _F_PSCALE, _F_MAXD,
  _F_MAXP) = range(11)
-_I_SUBSTEPS, _I_EPISODE, _I_RATE_LIMITED, _I_PARALLEL = range(4)
+_I_SUBSTEPS, _I_EPISODE, _I_RATE_LIMITED, _I_PARALLEL, _I_CHECK = range(5)
+
+# The constant arrays, packed into one float vector and one int vector so that the
+# compiled call takes 12 arguments instead of 22 (numba's dispatcher unboxes every
+# array argument, ~55 ns each; measured 1.75 us for 22 arrays, 0.78 us for 4).  The
+# int vector starts with a header of 4 ints per part: start, stop and the 2-D shape
+# (rows, columns; -1 for a 1-D part) in the vector that holds it.
+_F_PARTS = ("plant_table", "slot_weight", "vehicle", "edge_weight", "schedule", "fpar")
+_I_PARTS = ("src", "edge_src", "edge_start", "ipar")
+(_P_TAB, _P_SLOT_WEIGHT, _P_VEHICLE, _P_EDGE_WEIGHT, _P_SCHEDULE, _P_FPAR, _P_SRC,
+ _P_EDGE_SRC, _P_EDGE_START, _P_IPAR) = range(len(_F_PARTS) + len(_I_PARTS))
+_HEADER = 4 * (len(_F_PARTS) + len(_I_PARTS))
+
+
+def _pack_constants(floats: tuple[np.ndarray, ...], ints: tuple[np.ndarray, ...]
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """``(fconst, iconst)``: the arrays ``floats`` (in ``_F_PARTS`` order) and ``ints``
+    (``_I_PARTS``) as one float64 and one int64 vector, the header first in ``iconst``."""
+    header: list[int] = []
+    pos = 0
+    for a in floats:
+        header += [pos, pos + a.size, *(a.shape if a.ndim == 2 else (-1, -1))]
+        pos += a.size
+    pos = _HEADER
+    for a in ints:
+        header += [pos, pos + a.size, *(a.shape if a.ndim == 2 else (-1, -1))]
+        pos += a.size
+    fconst = np.concatenate([np.ravel(a).astype(np.float64) for a in floats])
+    iconst = np.concatenate([np.array(header, dtype=np.int64),
+                             *(np.ravel(a).astype(np.int64) for a in ints)])
+    return fconst, iconst
 
 # Plant state indices (auv_coord_env.dynamics.plant: U, W, Q, X, Z, THETA).
 _U, _W, _Q, _X, _Z, _TH = range(6)
@@ -159,32 +190,43 @@ class FusedStep:
             np.searchsorted(dst, np.arange(1, N + 2)), dtype=np.int64)
         self.schedule = np.ascontiguousarray(np.stack([core._zd, core._zd_rate]))  # (2, E+1)
         w = core._w
-        self.fpar = np.array([
+        fpar = np.array([
             core.dt / core.substeps, core.dt, w["depth"], w["pitch"], w["effort"],
             w["termination"], core._team, cfg.depth_error_scale, cfg.pitch_error_scale,
             cfg.max_depth, cfg.max_pitch,
         ], dtype=np.float64)
-        self.ipar = np.array([core.substeps, core.episode_steps,
-                              int(self._packed.rate_limited), 0], dtype=np.int64)
-        self._shapes = ((B, N, 6), (B, N), (B, N, self.message_dim), (B, N, self.obs_dim),
-                        (len(OUT_ROWS), B, N), (2, B), B)
-        self.parallel = parallel  # binds the kernel and its constant arguments
+        ipar = np.array([core.substeps, core.episode_steps, int(self._packed.rate_limited), 0,
+                         1], dtype=np.int64)
+        self._pack(fpar, ipar)
+        self._shapes = ((B, N, self.obs_dim), (len(OUT_ROWS), B, N), (2, B), B)
+        self.parallel = parallel  # binds the kernel
+
+    def _pack(self, fpar: np.ndarray, ipar: np.ndarray) -> None:
+        """Pack the constants (:func:`_pack_constants`); ``fpar`` and ``ipar`` become
+        views into the packed vectors (so that setting a flag reaches the kernel)."""
+        self._fconst, self._iconst = _pack_constants(
+            (self._packed.table, self.slot_weight, self.vehicle, self.edge_weight,
+             self.schedule, fpar),
+            (self.src, self.edge_src, self.edge_start, ipar))
+        self._make_views()
+
+    def _make_views(self) -> None:
+        h = self._iconst
+        self.fpar = self._fconst[h[4 * _P_FPAR]:h[4 * _P_FPAR + 1]]
+        self.ipar = self._iconst[h[4 * _P_IPAR]:h[4 * _P_IPAR + 1]]
 
     def _bind(self) -> None:
-        """The kernel for the ``parallel`` setting and the constant arguments it takes
-        (one tuple: fewer attribute reads per step)."""
+        """The kernel for the ``parallel`` setting."""
         self._kernel = _fused_parallel if self._use_parallel else _fused_serial
-        self._consts = (self._packed.table, self.src, self.slot_weight, self.vehicle,
-                        self.edge_src, self.edge_weight, self.edge_start, self.schedule,
-                        self.fpar, self.ipar)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        del state["_kernel"]  # a dispatcher: rebound on unpickling
+        del state["_kernel"], state["fpar"], state["ipar"]  # a dispatcher; two views
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
+        self._make_views()
         self._bind()
 
     @property
@@ -200,34 +242,42 @@ class FusedStep:
         self.ipar[_I_PARALLEL] = int(self._use_parallel)
         self._bind()
 
-    def step(self, x: np.ndarray, rudder: np.ndarray, steps: np.ndarray,
-             actions: np.ndarray, params: object) -> tuple[np.ndarray, ...]:
-        """One control step of every world.
+    def step(self, x: np.ndarray, rudder: np.ndarray, message: np.ndarray, steps: np.ndarray,
+             actions: np.ndarray, params: object, check_finite: bool
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+        """One control step of every world, the state updated **in place**.
 
-        ``x`` (B, N, 6), ``rudder`` (B, N), ``steps`` (B,) int64 (incremented in
-        place, as ``FleetCore.step`` does), ``actions`` (B, N, 1 + M) float64
-        (clipped here), ``params`` the core's current plant coefficients (repacked
-        if they changed).  Returns the new x, rudder and message (fresh arrays)
-        followed by the fields of a :class:`PackedStep` (obs, table, clock, reason,
-        done) and the number of vehicles with a non-finite action (the step itself
-        treats them as numpy does), as one flat tuple.
+        ``x`` (B, N, 6), ``rudder`` (B, N), ``message`` (B, N, M) float64 and ``steps``
+        (B,) int64, all C-contiguous: the core's state, advanced in place (as
+        ``FleetCore.step`` advances it); ``actions`` (B, N, 1 + M) float64, C order
+        (clipped here); ``params`` the core's current plant coefficients (repacked if
+        they changed).  Returns the fields of a :class:`PackedStep` (obs, table,
+        clock, reason, done; fresh arrays) and the number of vehicles with a
+        non-finite action.  With ``check_finite`` and such an action nothing is
+        changed (the outputs are then meaningless); without, the step treats them
+        as numpy does (the state turns non-finite).
         """
         if params is not self.params:
             self.params, self._packed = params, pack(params, (self.n_worlds, self.n_vehicles))
             self.ipar[_I_RATE_LIMITED] = int(self._packed.rate_limited)
-            self._bind()
-        sx, sr, sm, so, st, sc, B = self._shapes
-        x_out = np.empty(sx)
-        r_out = np.empty(sr)
-        msg_out = np.empty(sm)
+            self._pack(self.fpar.copy(), self.ipar.copy())
+        so, st, sc, B = self._shapes
         obs = np.empty(so)
         table = np.empty(st)
         clock = np.empty(sc)
         reason = np.empty(B, dtype=np.int8)
         done = np.empty(sc, dtype=np.bool_)
-        n_bad = self._kernel(x, rudder, actions, steps, *self._consts, x_out, r_out, msg_out,
+        # the kernel returns before any change if an action is not finite (_I_CHECK set)
+        n_bad = self._kernel(x, rudder, message, actions, steps, self._fconst, self._iconst,
                              obs, table, clock, reason, done)
-        return x_out, r_out, msg_out, obs, table, clock, reason, done, n_bad
+        if n_bad and not check_finite:  # rare: step with the non-finite actions
+            self.ipar[_I_CHECK] = 0
+            try:
+                self._kernel(x, rudder, message, actions, steps, self._fconst, self._iconst,
+                             obs, table, clock, reason, done)
+            finally:
+                self.ipar[_I_CHECK] = 1
+        return obs, table, clock, reason, done, n_bad
 
     def observe(self, x: np.ndarray, message: np.ndarray, steps: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -237,9 +287,7 @@ class FusedStep:
         obs = np.empty((B, N, self.obs_dim))
         errors = np.empty((2, B, N))
         clock = np.empty((2, B))
-        _observe_all(x, message, steps, self.src, self.slot_weight, self.vehicle,
-                     self.edge_src, self.edge_weight, self.edge_start, self.schedule,
-                     self.fpar, self.ipar, obs, errors, clock)
+        _observe_all(x, message, steps, self._fconst, self._iconst, obs, errors, clock)
         return obs, errors, clock
 
     def observe_into(self, x: np.ndarray, message: np.ndarray, steps: np.ndarray,
@@ -249,9 +297,7 @@ class FusedStep:
         """:meth:`observe` for the worlds ``worlds`` (int indices) only, written in place
         into the given (B, N, obs_dim), (B, N), (B, N), (B,), (B,) arrays (an autoreset)."""
         _observe_some(x, message, steps, np.ascontiguousarray(worlds, dtype=np.int64),
-                      self.src, self.slot_weight, self.vehicle, self.edge_src,
-                      self.edge_weight, self.edge_start, self.schedule, self.fpar, self.ipar,
-                      obs, z_tilde, pitch_error, t, desired_depth)
+                      self._fconst, self._iconst, obs, z_tilde, pitch_error, t, desired_depth)
 
 
 # ------------------------------------------------------------------------ the kernels
@@ -347,18 +393,50 @@ if NUMBA_AVAILABLE:
             errors[1, b, j] = x[i0 + j, _TH] - th_ref
 
     @njit(cache=True, inline="always")
-    def _clip_world(b, actions, vehicle, command, msg_out):  # pragma: no cover
-        """World ``b``: the clipped actions, as rudder commands (flat, B * N) and messages;
-        returns the number of its vehicles with a non-finite action (the shells' check)."""
-        N = actions.shape[1]
-        M = msg_out.shape[2]
-        i0 = b * N
+    def _unpack(fconst, iconst):  # pragma: no cover
+        """The constant arrays of :func:`_pack_constants` as views (no copies), in the order
+        tab, src, slot_weight, vehicle, edge_src, edge_weight, edge_start, schedule, fpar,
+        ipar."""
+        h = iconst
+        tab = fconst[h[0]:h[1]].reshape((h[2], h[3]))
+        o = 4 * _P_SLOT_WEIGHT
+        slot_weight = fconst[h[o]:h[o + 1]].reshape((h[o + 2], h[o + 3]))
+        o = 4 * _P_VEHICLE
+        vehicle = fconst[h[o]:h[o + 1]].reshape((h[o + 2], h[o + 3]))
+        o = 4 * _P_EDGE_WEIGHT
+        edge_weight = fconst[h[o]:h[o + 1]]
+        o = 4 * _P_SCHEDULE
+        schedule = fconst[h[o]:h[o + 1]].reshape((h[o + 2], h[o + 3]))
+        o = 4 * _P_FPAR
+        fpar = fconst[h[o]:h[o + 1]]
+        o = 4 * _P_SRC
+        src = iconst[h[o]:h[o + 1]].reshape((h[o + 2], h[o + 3]))
+        o = 4 * _P_EDGE_SRC
+        edge_src = iconst[h[o]:h[o + 1]]
+        o = 4 * _P_EDGE_START
+        edge_start = iconst[h[o]:h[o + 1]]
+        o = 4 * _P_IPAR
+        ipar = iconst[h[o]:h[o + 1]]
+        return (tab, src, slot_weight, vehicle, edge_src, edge_weight, edge_start, schedule,
+                fpar, ipar)
+
+    @njit(cache=True, inline="always")
+    def _count_nonfinite(b, actions):  # pragma: no cover
+        """World ``b``: the number of its vehicles with a non-finite action."""
         bad = 0
-        for j in range(N):
-            for m in range(M + 1):
+        for j in range(actions.shape[1]):
+            for m in range(actions.shape[2]):
                 if not math.isfinite(actions[b, j, m]):
                     bad += 1
                     break
+        return bad
+
+    @njit(cache=True, inline="always")
+    def _clip_world(b, actions, vehicle, command, msg_out):  # pragma: no cover
+        """World ``b``: the clipped actions, as rudder commands (flat, B * N) and messages."""
+        N = actions.shape[1]
+        M = msg_out.shape[2]
+        i0 = b * N
         for j in range(N):
             a0 = actions[b, j, 0]
             # np.clip: explicit comparisons keep NaN
@@ -374,7 +452,6 @@ if NUMBA_AVAILABLE:
                 if v > 1.0:  # noqa: PLR1730
                     v = 1.0
                 msg_out[b, j, m] = v
-        return bad
 
     @njit(cache=True, inline="always")
     def _finish_world(b, steps, src, slot_weight, vehicle, edge_src, edge_weight,
@@ -449,18 +526,26 @@ if NUMBA_AVAILABLE:
             for j in range(N):
                 table[_REWARD, b, j] = (1.0 - team) * table[_INDIVIDUAL, b, j] + team * mean
 
+    # The step kernels advance x, rudder and message in place: every vehicle's (or
+    # chunk's) state is read before it is written, and a world's observation reads the
+    # new states only.  With ipar[_I_CHECK] set they return the number of non-finite
+    # actions before changing anything.
     @njit(cache=True)
-    def _fused_serial(x, rudder, actions, steps, tab, src, slot_weight, vehicle, edge_src,
-                      edge_weight, edge_start, schedule, fpar, ipar, x_out, r_out, msg_out,
-                      obs, table, clock, reason, done):  # pragma: no cover
+    def _fused_serial(x, rudder, message, actions, steps, fconst, iconst, obs, table, clock,
+                      reason, done):  # pragma: no cover
+        (tab, src, slot_weight, vehicle, edge_src, edge_weight, edge_start, schedule, fpar,
+         ipar) = _unpack(fconst, iconst)
         B, N = x.shape[0], x.shape[1]
+        n_bad = 0
+        for b in range(B):
+            n_bad += _count_nonfinite(b, actions)
+        if n_bad and ipar[_I_CHECK] != 0:
+            return n_bad
         command = np.empty(B * N)
         dr = np.empty(N)
         xf, rf = x.reshape((-1, 6)), rudder.reshape(-1)
-        xo, ro = x_out.reshape((-1, 6)), r_out.reshape(-1)
-        n_bad = 0
         for b in range(B):
-            n_bad += _clip_world(b, actions, vehicle, command, msg_out)
+            _clip_world(b, actions, vehicle, command, message)
         h = fpar[_F_H]
         substeps = ipar[_I_SUBSTEPS]
         rate_limited = ipar[_I_RATE_LIMITED] != 0
@@ -470,30 +555,34 @@ if NUMBA_AVAILABLE:
         if tab.shape[0] == 1 and n >= _CHUNK_MIN:
             for start in range(0, n, _CHUNK):
                 _advance_chunk(start, min(_CHUNK, n - start), xf, rf, command, tab,
-                               rate_limited, h, substeps, xo, ro)
+                               rate_limited, h, substeps, xf, rf)
         else:
             no_ext = np.zeros((1, 3))
             for i in range(n):
                 _advance(i, xf, rf, command, tab, no_ext, False, rate_limited, h, substeps,
-                         xo, ro)
+                         xf, rf)
         for b in range(B):
             _finish_world(b, steps, src, slot_weight, vehicle, edge_src, edge_weight,
-                          edge_start, schedule, fpar, ipar, xo, ro, msg_out, obs, table, clock,
+                          edge_start, schedule, fpar, ipar, xf, rf, message, obs, table, clock,
                           reason, done, dr)
         return n_bad
 
     @njit(cache=True, parallel=True)
-    def _fused_parallel(x, rudder, actions, steps, tab, src, slot_weight, vehicle, edge_src,
-                        edge_weight, edge_start, schedule, fpar, ipar, x_out, r_out, msg_out,
-                        obs, table, clock, reason, done):  # pragma: no cover
+    def _fused_parallel(x, rudder, message, actions, steps, fconst, iconst, obs, table, clock,
+                        reason, done):  # pragma: no cover
+        (tab, src, slot_weight, vehicle, edge_src, edge_weight, edge_start, schedule, fpar,
+         ipar) = _unpack(fconst, iconst)
         B, N = x.shape[0], x.shape[1]
+        n_bad = 0
+        for bb in prange(B):
+            n_bad += _count_nonfinite(np.int64(bb), actions)
+        if n_bad and ipar[_I_CHECK] != 0:
+            return n_bad
         command = np.empty(B * N)
         dr = np.empty((B, N))
         xf, rf = x.reshape((-1, 6)), rudder.reshape(-1)
-        xo, ro = x_out.reshape((-1, 6)), r_out.reshape(-1)
-        n_bad = 0
         for bb in prange(B):
-            n_bad += _clip_world(np.int64(bb), actions, vehicle, command, msg_out)
+            _clip_world(np.int64(bb), actions, vehicle, command, message)
         h = fpar[_F_H]
         substeps = ipar[_I_SUBSTEPS]
         rate_limited = ipar[_I_RATE_LIMITED] != 0
@@ -502,22 +591,23 @@ if NUMBA_AVAILABLE:
             for c in prange((n + _CHUNK - 1) // _CHUNK):
                 start = np.int64(c) * _CHUNK
                 _advance_chunk(start, min(_CHUNK, n - start), xf, rf, command, tab,
-                               rate_limited, h, substeps, xo, ro)
+                               rate_limited, h, substeps, xf, rf)
         else:
             no_ext = np.zeros((1, 3))
             for i in prange(n):
                 _advance(np.int64(i), xf, rf, command, tab, no_ext, False, rate_limited, h,
-                         substeps, xo, ro)
+                         substeps, xf, rf)
         for bb in prange(B):
             b = np.int64(bb)  # prange's index is unsigned
             _finish_world(b, steps, src, slot_weight, vehicle, edge_src, edge_weight,
-                          edge_start, schedule, fpar, ipar, xo, ro, msg_out, obs, table, clock,
+                          edge_start, schedule, fpar, ipar, xf, rf, message, obs, table, clock,
                           reason, done, dr[b])
         return n_bad
 
     @njit(cache=True)
-    def _observe_all(x, message, steps, src, slot_weight, vehicle, edge_src, edge_weight,
-                     edge_start, schedule, fpar, ipar, obs, errors, clock):  # pragma: no cover
+    def _observe_all(x, message, steps, fconst, iconst, obs, errors, clock):  # pragma: no cover
+        (_tab, src, slot_weight, vehicle, edge_src, edge_weight, edge_start, schedule, fpar,
+         ipar) = _unpack(fconst, iconst)
         B = x.shape[0]
         E = ipar[_I_EPISODE]
         dr = np.empty(x.shape[1])
@@ -530,11 +620,11 @@ if NUMBA_AVAILABLE:
             _observe_world(b, xf, message, zd, schedule[1, k], src, slot_weight, vehicle,
                            edge_src, edge_weight, edge_start, obs, errors, dr)
 
-
     @njit(cache=True)
-    def _observe_some(x, message, steps, worlds, src, slot_weight, vehicle, edge_src,
-                      edge_weight, edge_start, schedule, fpar, ipar, obs, z_tilde,
-                      pitch_error, t, desired_depth):  # pragma: no cover
+    def _observe_some(x, message, steps, worlds, fconst, iconst, obs, z_tilde, pitch_error, t,
+                      desired_depth):  # pragma: no cover
+        (_tab, src, slot_weight, vehicle, edge_src, edge_weight, edge_start, schedule, fpar,
+         ipar) = _unpack(fconst, iconst)
         E = ipar[_I_EPISODE]
         N = x.shape[1]
         dr = np.empty(N)
