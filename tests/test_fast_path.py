@@ -201,6 +201,45 @@ def test_vector_env_b8_with_autoreset_matches_numpy(mode):
     assert ended >= 8
 
 
+@needs_numba
+def test_prange_kernel_matches_numpy_and_checks_before_changing():
+    """The ``parallel`` (prange over worlds) fused kernel: same results as numpy, and a
+    non-finite action is reported before any state changes."""
+    from auv_coord_env.envs.core import NonFiniteActions
+
+    cfg = EnvConfig.from_kwargs(preset="chain5", initial_depth_range=[1.0, 30.0],
+                                max_pitch=0.3, episode_steps=40)
+    fast = FleetCore(cfg, n_worlds=6, backend="numba")
+    fast._fused.parallel = True
+    assert fast._fused._kernel is fast_step._fused_parallel
+    ref = FleetCore(cfg, n_worlds=6, backend="numpy")
+    rng = np.random.default_rng(11)
+    s1, s2 = fast.reset(np.random.default_rng(3)), ref.reset(np.random.default_rng(3))
+    _close(s1.obs, s2.obs)
+    ended = 0
+    for k in range(60):
+        a = rng.uniform(-2.0, 2.0, (6, 5, fast.action_dim))
+        r1, r2 = fast.step(a, check_finite=True), ref.step(a)
+        for name in ("obs", "reward", "individual", "z_tilde", "pitch_error", "t"):
+            _close(getattr(r1, name), getattr(r2, name), f"{name} {k}")
+        np.testing.assert_array_equal(r1.reason, r2.reason)
+        np.testing.assert_array_equal(r1.truncated, r2.truncated)
+        done = r1.terminated | r1.truncated
+        ended += int(done.sum())
+        if done.any():
+            seed = int(rng.integers(1 << 30))
+            fast.reset(np.random.default_rng(seed), done)
+            ref.reset(np.random.default_rng(seed), done)
+    assert ended >= 6
+    before = [b.copy() for b in (fast.x, fast.rudder, fast.message, fast.steps)]
+    a = np.zeros((6, 5, fast.action_dim))
+    a[4, 1, 0] = np.nan
+    with pytest.raises(NonFiniteActions):
+        fast.step(a, check_finite=True)
+    for now, old in zip((fast.x, fast.rudder, fast.message, fast.steps), before):
+        np.testing.assert_array_equal(now, old)
+
+
 # ------------------------------------------------------------------ backends
 def test_numpy_backend_always_available_and_faults_take_numpy():
     e = parallel_env(preset="paper")
