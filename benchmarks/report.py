@@ -96,6 +96,16 @@ def write_report(r: dict[str, Any], path: Path) -> None:
                 f"{_f(row['peer_agent_steps'])} | {row['ratio']:.1f}x | "
                 f"{row.get('cpu_ratio', float('nan')):.1f}x | "
                 f"{_verdict(row['ratio'] >= 6.0, row['ratio'], 6.0)} |")
+            # and per core: our serial kernel against VMAS on one torch thread
+            one = [row for row in paired if "serial" in row["ours"]
+                   and "threads 1" in row["peer"]]
+            if one:
+                row = one[0]
+                add(f"| the same, one core each (ours serial, VMAS 1 torch thread): 6x for "
+                    f"reference | {row['ours']}: {_f(row['ours_agent_steps'])} | "
+                    f"{row['peer']}: {_f(row['peer_agent_steps'])} | {row['ratio']:.1f}x | "
+                    f"{row.get('cpu_ratio', float('nan')):.1f}x | "
+                    f"{_verdict(row['ratio'] >= 6.0, row['ratio'], 6.0)} |")
     ppo = r.get("ppo")
     if ppo and "env_share" in ppo:
         share = ppo["env_share"]

@@ -1,0 +1,96 @@
+"""The speed benchmark's scripts (``benchmarks/bench_envs.py``, ``benchmarks/report.py``).
+
+No timing is asserted here (speed targets live in ``benchmarks/RESULTS.md``); these
+check that the scripts run, write what they promise, and that the report's verdicts
+follow the measured numbers.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _load(name: str):
+    if str(BENCH) not in sys.path:
+        sys.path.insert(0, str(BENCH))  # bench_envs imports report as a sibling
+    spec = importlib.util.spec_from_file_location(f"_bench_{name}", BENCH / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _summary_rows(text: str) -> dict[str, str]:
+    """Summary table of RESULTS.md: first cell -> verdict cell."""
+    part = text.split("## Summary against the targets", 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for line in part.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 6 and cells[0] not in ("target", "---"):
+            rows[cells[0]] = cells[5]
+    return rows
+
+
+def test_report_verdicts_follow_the_committed_results(tmp_path):
+    report = _load("report")
+    results = json.loads((BENCH / "results.json").read_text())
+    out = tmp_path / "RESULTS.md"
+    report.write_report(results, out)
+    rows = _summary_rows(out.read_text())
+    (single,) = results["single"]
+    verdict = next(v for k, v in rows.items() if k.startswith("env-steps/s vs MPE"))
+    assert verdict.startswith("met") == (single["ratio"] >= 20.0), verdict
+    assert f"{single['ratio']:.1f}x" in verdict
+    (large,) = results["large"]
+    verdict = next(v for k, v in rows.items() if k.startswith("agent-steps/s vs MPE"))
+    assert verdict.startswith("met") == (large["ratio"] >= 200.0), verdict
+    vec = [r for r in results["vector"] if r["label"] == "vector1024"]
+    best = max(r["ours_agent_steps"] for r in vec)
+    verdict = next(v for k, v in rows.items() if k.startswith("vector env, 1,024"))
+    assert verdict.startswith("met") == (best >= 5e6), verdict
+    serial = next(r for r in vec if "serial" in r["ours"] and "threads 1" in r["peer"])
+    verdict = next(v for k, v in rows.items() if k.startswith("the same, one core each"))
+    assert verdict.startswith("met") == (serial["ratio"] >= 6.0), verdict
+    # the hand-written notes are included verbatim
+    text = out.read_text()
+    assert (BENCH / "PROFILING.md").read_text().strip() in text
+    assert (BENCH / "NOTES.md").read_text().strip() in text
+
+
+def test_report_flags_a_missed_target(tmp_path):
+    report = _load("report")
+    results = json.loads((BENCH / "results.json").read_text())
+    (single,) = results["single"]
+    single["ratio"] = 19.0  # a run below the target must read as missed
+    out = tmp_path / "RESULTS.md"
+    report.write_report(results, out)
+    verdict = next(v for k, v in _summary_rows(out.read_text()).items()
+                   if k.startswith("env-steps/s vs MPE"))
+    assert verdict.startswith("**missed**") and "19.0x < 20x" in verdict
+
+
+def test_bench_script_quick_run_writes_results(tmp_path):
+    """A short run of two sections; the peers are timed when installed (the ``bench``
+    extra), otherwise their rows say so."""
+    pytest.importorskip("numba")
+    bench = _load("bench_envs")
+    bench.main(["--quick", "--sections", "single", "profile", "--repeats", "1",
+                "--seconds", "0.05", "--out", str(tmp_path)])
+    results = json.loads((tmp_path / "results.json").read_text())
+    (row,) = results["single"]
+    assert row["ours_env_steps"] > 0
+    assert ("ratio" in row) == (bench.mpe_module()[0] is not None)
+    phases = results["profile"]["paper (3 vehicles)"]
+    assert set(phases) == {"numpy", "numba"}
+    for pr in phases.values():
+        assert pr["step_s"] > 0 and all(v > 0 for v in pr["phases_s"].values())
+    text = (tmp_path / "RESULTS.md").read_text()
+    assert "## One world, 3 agents" in text and re.search(r"python \d", text)
