@@ -251,6 +251,31 @@ def test_model_mismatch_differs_per_episode_and_is_reproducible_per_seed():
     np.testing.assert_allclose(e1.core.x[0, :, 0], speeds)
 
 
+def test_masked_reset_with_mismatch_updates_only_the_reset_worlds_plants():
+    """A masked (auto)reset recomputes the plant coefficients of the reset worlds only;
+    the result equals the full rebuild from ``true_vehicles``, element for element."""
+    import dataclasses
+
+    from auv_coord_env.dynamics.plant import coefficients
+
+    cfg = EnvConfig.from_kwargs(preset="paper", model_mismatch={"uniform": 0.2, "x_g": 0.01})
+    core = FleetCore(cfg, n_worlds=5)
+    rng = np.random.default_rng(4)
+    core.reset(rng)
+    before = core.plant
+    mask = np.array([False, True, False, False, True])
+    core.reset(rng, mask)
+    after = core.plant
+    assert after is not before  # a new object (the plant kernel's pack cache is keyed by it)
+    full = coefficients(core.true_vehicles)
+    for f in dataclasses.fields(after):
+        got, want, old = getattr(after, f.name), getattr(full, f.name), getattr(before, f.name)
+        np.testing.assert_array_equal(got, want, err_msg=f.name)
+        if f.name != "shape":
+            np.testing.assert_array_equal(got[~mask], old[~mask], err_msg=f.name)
+    assert not np.array_equal(after.M_uw[mask], before.M_uw[mask])  # redrawn
+
+
 # ---------------------------------------------------------------- seeding
 ALL_ON = {
     "link_faults": {"delay_steps": 2, "delay_jitter_steps": 2, "loss_probability": 0.2,

@@ -42,6 +42,7 @@ episode exactly, faults included.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -50,7 +51,9 @@ import numpy as np
 from ..comms import Inbox, SlotTable
 from ..control.smc import OwnMeasurements
 from ..dynamics.integrate import step as plant_step
-from ..dynamics.plant import THETA, Q, U, W, X, Z, coefficients, level_flight_state
+from ..dynamics.plant import (
+    THETA, Q, U, W, X, Z, PlantCoefficients, coefficients, level_flight_state,
+)
 from ..faults.network import Network
 from ..sim.closed_loop import depth_rate
 from .config import REWARD_TERMS, EnvConfig
@@ -565,7 +568,7 @@ class FleetCore:
                 assert rng is not None and self.true_vehicles is not None
                 drawn = self._draw_plants(rng, n)
                 self.true_vehicles[m] = drawn
-                self.plant = coefficients(self.true_vehicles)
+                self.plant = self._plant_with(m, every, drawn)
                 if self.config.initial_speed is None:  # each plant's own cruise speed
                     speed = np.vectorize(lambda v: v.cruise_speed, otypes=[float])(drawn)
             x0 = level_flight_state((n, self.n_vehicles), speed, z0)
@@ -585,6 +588,26 @@ class FleetCore:
         if self._kept_obs and n:
             with np.errstate(over="ignore", invalid="ignore"):
                 self._observe(None if every else m)
+
+    def _plant_with(self, m: np.ndarray, every: bool, drawn: np.ndarray) -> PlantCoefficients:
+        """The plant coefficients after the worlds in ``m`` took the vehicles ``drawn``
+        (n, N): only those are computed (``coefficients`` loops over vehicles in Python:
+        ~18 ms for 1,024 x 3, where a masked reset of 8 worlds needs 24 of them), the
+        other worlds' rows are copied.  Equal to ``coefficients(self.true_vehicles)``,
+        element for element (tested).  A new object: the plant kernel's pack cache is
+        keyed by it."""
+        old = self.plant
+        if every or old.shape != (self.n_worlds, self.n_vehicles):
+            return coefficients(self.true_vehicles)
+        new = coefficients(drawn)
+        fields = {}
+        for f in dataclasses.fields(old):
+            if f.name == "shape":
+                continue
+            arr = getattr(old, f.name).copy()
+            arr[m] = getattr(new, f.name)
+            fields[f.name] = arr
+        return PlantCoefficients(shape=old.shape, **fields)
 
     def _draw_plants(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """True vehicles for ``n`` worlds, object array (n, N), drawn by the model mismatch."""
