@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import pickle
 
@@ -10,9 +11,9 @@ import pytest
 
 from auv_coord_env.comms import SlotTable
 from auv_coord_env.dynamics import PAPER_AUV, REMUS100
-from auv_coord_env.envs.config import PRESETS, EnvConfig, RewardWeights
+from auv_coord_env.envs.config import PRESETS, EnvConfig, RewardWeights, Topology
 from auv_coord_env.envs.core import FleetCore, ObservationLayout
-from auv_coord_env.graph import chain, figure1
+from auv_coord_env.graph import chain, figure1, star
 from auv_coord_env.sim import DepthSchedule
 
 
@@ -185,3 +186,103 @@ def test_layout_decodes_what_the_core_encodes():
     for field in ("leader_weight", "leader_depth", "leader_depth_rate", "weight", "valid",
                   "age", "depth", "depth_rate", "pitch", "pitch_rate", "message"):
         np.testing.assert_array_equal(getattr(inbox, field), getattr(ref, field), err_msg=field)
+
+
+# ----------------------------------------------- topology edits under replace()
+EDITS = {"remove": [[3, 2]], "add": [[4, 1]]}  # 3 stops hearing 2; 4 starts hearing 1
+
+
+def _edited(cfg: EnvConfig) -> np.ndarray:
+    """EDITS applied to cfg's own base graph, computed independently of config.py."""
+    adj = cfg.comm_graph.adjacency.copy()
+    assert adj[3, 2] != 0.0
+    adj[3, 2] = 0.0
+    adj[4, 1] = 1.0
+    return adj
+
+
+def _switches(cfg: EnvConfig) -> list[np.ndarray]:
+    return [np.array(a) for _, a in cfg.topology.switches]
+
+
+@pytest.fixture
+def edited_chain5() -> EnvConfig:
+    return EnvConfig.from_kwargs(preset="chain5", topology=[[10.0, EDITS], [20.0, "star"]])
+
+
+def test_replace_applies_topology_edits_to_the_new_graph(edited_chain5):
+    cfg = edited_chain5
+    np.testing.assert_array_equal(_switches(cfg)[0], _edited(cfg))
+    new = cfg.replace(graph="complete")
+    assert new.comm_graph.adjacency[3, 2] == 1.0 and new.comm_graph.adjacency[3, 4] == 1.0
+    got = _switches(new)
+    np.testing.assert_array_equal(got[0], _edited(new))  # not the chain's edits any more
+    assert not np.array_equal(got[0], _switches(cfg)[0])
+    np.testing.assert_array_equal(got[1], star(5).adjacency)
+    assert [t for t, _ in new.topology.switches] == [10.0, 20.0]
+    # a new N: the edits apply to the 7-vehicle chain, the name is built for N = 7
+    big = cfg.replace(n_vehicles=7)
+    got = _switches(big)
+    assert got[0].shape == (8, 8)
+    np.testing.assert_array_equal(got[0], _edited(big))
+    np.testing.assert_array_equal(got[1], star(7).adjacency)
+
+
+def test_replace_raises_when_an_edit_no_longer_applies(edited_chain5):
+    with pytest.raises(ValueError, match=r"^topology\.schedule\[0\]\.remove: the base graph has "
+                                         r"no link \[3, 2\].*pass topology="):
+        edited_chain5.replace(graph="star")  # in a star, 3 hears only v0
+    with pytest.raises(ValueError, match=r"topology\.schedule\[0\]\.add\[0\]: .*\[1, 3\]"):
+        edited_chain5.replace(n_vehicles=3)  # there is no vehicle 4
+    # changing topology too is the way out
+    cfg = edited_chain5.replace(graph="star", topology=[[10.0, {"remove": [[3, 0]]}]])
+    expected = star(5).adjacency.copy()
+    expected[3, 0] = 0.0
+    np.testing.assert_array_equal(_switches(cfg)[0], expected)
+    # an adjacency is absolute: kept as given, and it must still fit N
+    fixed = edited_chain5.replace(topology=[[10.0, chain(5).adjacency]])
+    np.testing.assert_array_equal(_switches(fixed.replace(graph="star"))[0], chain(5).adjacency)
+    with pytest.raises(ValueError, match=r"topology\.schedule\[0\]: expected an \(7, 7\) "
+                                         r"adjacency A\* for n_vehicles=6, got \(6, 6\)"):
+        fixed.replace(n_vehicles=6)
+
+
+def test_a_topology_object_stays_absolute(edited_chain5):
+    cfg = EnvConfig.from_kwargs(preset="chain5", topology=edited_chain5.topology)
+    assert isinstance(cfg.topology, Topology) and cfg.topology == edited_chain5.topology
+    assert cfg.replace(graph="complete").topology == edited_chain5.topology
+    with pytest.raises(ValueError, match=r"^topology\.schedule\[0\]: expected an \(5, 5\) "
+                                         r"adjacency for n_vehicles=4, got \(6, 6\)"):
+        cfg.replace(n_vehicles=4)
+
+
+def test_replace_of_an_unrelated_key_keeps_the_resolved_topology(edited_chain5):
+    cfg = edited_chain5
+    for changes in ({"control_dt": 0.1}, {"episode_steps": 50}, {"team_reward": 0.5}):
+        new = cfg.replace(**changes)
+        assert new.topology == cfg.topology, changes
+        np.testing.assert_array_equal(_switches(new)[0], _edited(cfg))
+    # a graph drawn from a Generator is kept as drawn, not drawn again
+    rng = np.random.default_rng(5)
+    drawn = EnvConfig.from_kwargs(preset="chain5", topology=[
+        [10.0, {"preset": "random_tree", "seed": rng, "extra_edges": 3}]])
+    again = drawn.replace(control_dt=0.1).replace(graph="complete")
+    np.testing.assert_array_equal(_switches(again)[0], _switches(drawn)[0])
+
+
+def test_topology_edits_round_trip_through_to_dict_and_pickle(edited_chain5):
+    cfg = edited_chain5
+    d = cfg.to_dict()
+    assert d["topology"]["schedule"] == [[10.0, EDITS], [20.0, "star"]]
+    json.dumps(d["topology"])  # plain
+    d["topology"]["schedule"][0][1]["remove"].append([5, 4])  # a copy, not the config's
+    assert cfg.to_dict()["topology"]["schedule"][0][1] == EDITS
+    for again in (EnvConfig.from_kwargs(**cfg.to_dict()), pickle.loads(pickle.dumps(cfg))):
+        assert again == cfg and hash(again) == hash(cfg)
+        np.testing.assert_array_equal(_switches(again.replace(graph="complete"))[0],
+                                      _edited(cfg.replace(graph="complete")))
+    # equal configs whatever form the topology was given in
+    absolute = EnvConfig.from_kwargs(preset="chain5", topology=[
+        [10.0, _edited(cfg)], [20.0, star(5).adjacency.tolist()]])
+    assert absolute == cfg and hash(absolute) == hash(cfg)
+    assert absolute.to_dict()["topology"]["schedule"][0][1] == _edited(cfg).tolist()

@@ -212,7 +212,9 @@ class Topology:
     ``include_leader``; a graph is a preset name, an adjacency, or a dict
     ``{preset: ..., seed: ...}``, ``{edges: [[i, j], ...]}`` or
     ``{remove: [[i, j], ...], add: [[i, j], ...]}`` (edits of the base graph;
-    ``[i, j]``: vehicle i hears node j, 0 = v0).
+    ``[i, j]``: vehicle i hears node j, 0 = v0).  The config also keeps that form,
+    so :meth:`EnvConfig.replace` resolves names and edits again for a new
+    ``graph`` or ``n_vehicles``.
     """
 
     switches: tuple[tuple[float, _Adjacency], ...] = ()
@@ -409,24 +411,66 @@ def _schedule_graph(name: str, spec: object, base: np.ndarray, n: int) -> np.nda
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{name}: invalid adjacency ({exc})") from None
     if adj.shape != (n + 1, n + 1):
-        raise ValueError(f"{name}: expected an ({n + 1}, {n + 1}) adjacency A*, got {adj.shape}")
+        raise ValueError(f"{name}: expected an ({n + 1}, {n + 1}) adjacency A* for "
+                         f"n_vehicles={n}, got {adj.shape}")
     try:
         return _validate_adjacency(adj)
     except ValueError as exc:
         raise ValueError(f"{name}: {exc}") from None
 
 
-def _topology(spec: object, base: np.ndarray, n: int) -> Topology:
+def _is_plain(value: object) -> bool:
+    """True when ``value`` is plain Python (str, number, bool, None, lists and dicts of them)."""
+    if value is None or isinstance(value, (str, bool, int, float, np.integer, np.floating)):
+        return True
+    if isinstance(value, Mapping):
+        return all(isinstance(k, str) and _is_plain(v) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return all(_is_plain(v) for v in value)
+    return False
+
+
+def _plain_copy(value: Any) -> Any:
+    """A deep copy of a plain value (:func:`_is_plain`) as lists, dicts and Python scalars."""
+    if isinstance(value, Mapping):
+        return {k: _plain_copy(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain_copy(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _relative_graph(spec: object) -> Any:
+    """The plain form of a schedule graph that depends on the base graph or on N, else None.
+
+    Relative: a preset name, a ``{preset: ...}`` dict (int or no seed) and the
+    edits ``{remove: ..., add: ...}``.  An adjacency, a CommGraph, ``{edges: ...}``
+    or a dict seeded by a Generator is absolute (it is kept as its matrix).
+    """
+    if isinstance(spec, str) or (isinstance(spec, Mapping) and "edges" not in spec):
+        return _plain_copy(spec) if _is_plain(spec) else None
+    return None
+
+
+def _topology(spec: object, base: np.ndarray, n: int) -> tuple[Topology, Any]:
+    """The resolved Topology, and the spec to resolve it again from (EnvConfig.replace).
+
+    That spec is None (no topology), the Topology itself (given as one: absolute
+    graphs) or a plain dict of the :data:`_TOPOLOGY_KEYS` whose schedule keeps the
+    relative graphs (:func:`_relative_graph`) as given and the others as matrices.
+    """
     if spec is None:
-        return Topology()
+        return Topology(), None
     if isinstance(spec, Topology):
         for k, (_, a) in enumerate(spec.switches):
             if np.shape(a) != (n + 1, n + 1):
                 raise ValueError(
-                    f"topology.schedule[{k}]: expected an ({n + 1}, {n + 1}) adjacency, "
-                    f"got {np.shape(a)}"
+                    f"topology.schedule[{k}]: expected an ({n + 1}, {n + 1}) adjacency for "
+                    f"n_vehicles={n}, got {np.shape(a)} (a Topology holds absolute graphs; "
+                    f"give topology again, as a list or dict, for this N)"
                 )
-        return spec
+        return spec, spec
     if isinstance(spec, TopologySchedule):
         spec = {"schedule": [[t, a] for t, a in spec.switches], "p_fail": spec.p_fail,
                 "p_recover": spec.p_recover, "include_leader": spec.include_leader}
@@ -437,6 +481,7 @@ def _topology(spec: object, base: np.ndarray, n: int) -> Topology:
     if isinstance(sched, (str, bytes)) or not isinstance(sched, Sequence):
         raise TypeError(f"topology.schedule: expected a list of [t_switch, graph], got {sched!r}")
     switches = []
+    given = []
     for k, entry in enumerate(sched):
         if isinstance(entry, (str, bytes)) or not isinstance(entry, Sequence) or len(entry) != 2:
             raise TypeError(
@@ -448,11 +493,16 @@ def _topology(spec: object, base: np.ndarray, n: int) -> Topology:
                 f"topology.schedule[{k}]: switch times must be strictly increasing, got "
                 f"{switches[-1][0]:g} then {t:g}"
             )
-        switches.append((t, _schedule_graph(f"topology.schedule[{k}]", entry[1], base, n)))
+        adj = _schedule_graph(f"topology.schedule[{k}]", entry[1], base, n)
+        switches.append((t, adj))
+        rel = _relative_graph(entry[1])
+        given.append([t, adj.tolist() if rel is None else rel])
     try:
-        return Topology(switches=tuple(switches), **kw)
+        topo = Topology(switches=tuple(switches), **kw)
     except (TypeError, ValueError) as exc:
         raise _prefixed(exc, "topology") from None
+    return topo, {"schedule": given, "p_fail": topo.p_fail, "p_recover": topo.p_recover,
+                  "include_leader": topo.include_leader}
 
 
 @dataclass(frozen=True)
@@ -621,7 +671,10 @@ class EnvConfig:
 
         # faults
         setf(self, "link_faults", _link_faults(self.link_faults))
-        setf(self, "topology", _topology(self.topology, g.adjacency, n))
+        topo, given = _topology(self.topology, g.adjacency, n)
+        setf(self, "topology", topo)
+        # not a field (no effect on ==, hash, repr): what replace() resolves again
+        setf(self, "_topology_spec", given)
         setf(self, "disturbances", _disturbances(self.disturbances))
         setf(self, "model_mismatch", _model_mismatch(self.model_mismatch))
         table = self.link_faults.link_delay_steps  # type: ignore[union-attr]
@@ -742,20 +795,48 @@ class EnvConfig:
 
     def replace(self, **changes: Any) -> EnvConfig:
         """A validated copy with some keys changed (alternatives handled as in from_kwargs;
-        a new ``scenario`` applies its file's keys before the other changes)."""
+        a new ``scenario`` applies its file's keys before the other changes).
+
+        Unless ``topology`` itself is changed (by ``changes`` or the new scenario),
+        the topology *as given* is resolved again for the new config: a schedule's
+        edits ``{remove: ..., add: ...}`` apply to the new ``graph`` and its preset
+        names are built for the new ``n_vehicles``; an edit that no longer applies
+        raises ``ValueError`` naming the entry (``topology.schedule[k].remove``).
+        Adjacencies (and a :class:`Topology` given as an object) are absolute: kept
+        as they are, and they must still be (N+1, N+1).
+        """
         unknown = sorted(set(changes) - set(self.allowed_keys()))
         if unknown:
             raise TypeError(f"unknown config key(s) {unknown}; allowed: {self.allowed_keys()}")
         current = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        given = self._topology_given()
+        current["topology"] = given  # the resolved one holds edits of the old base graph
         if changes.get("scenario") is not None:
             current = _overlay(current, _scenario_keys(changes["scenario"]))
-        return EnvConfig(**_overlay(current, changes))
+        merged = _overlay(current, changes)
+        try:
+            return EnvConfig(**merged)
+        except (TypeError, ValueError) as exc:
+            if (isinstance(given, Mapping) and merged["topology"] is given
+                    and str(exc).startswith("topology")):
+                raise type(exc)(
+                    f"{exc} [replace() resolves the unchanged topology again for the new graph "
+                    f"and n_vehicles; pass topology=... to change it]"
+                ) from None
+            raise
+
+    def _topology_given(self) -> Any:
+        """``topology`` as given at construction (plain, see :func:`_topology`)."""
+        # a config pickled before this attribute existed: its resolved Topology
+        return self.__dict__.get("_topology_spec", self.topology)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python (YAML/JSON-friendly) keys; ``EnvConfig.from_kwargs(**d)`` rebuilds it.
 
         ``scenario`` is left out: its keys are already resolved into the others, so
-        the dict does not depend on the file.
+        the dict does not depend on the file.  ``topology`` keeps a schedule's preset
+        names and edits of the base graph as given (like ``graph``, which stays a
+        name), so the rebuilt config resolves them again in :meth:`replace` too.
         """
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
@@ -765,7 +846,8 @@ class EnvConfig:
             if isinstance(v, LinkFaults):
                 v = _link_faults_to_plain(v)
             elif isinstance(v, Topology):
-                v = v.as_dict()
+                given = self._topology_given()
+                v = _plain_copy(given) if isinstance(given, Mapping) else v.as_dict()
             elif isinstance(v, Disturbances):
                 v = v.to_dict()
             elif isinstance(v, ModelMismatch):
