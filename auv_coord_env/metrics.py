@@ -30,6 +30,7 @@ from scipy import stats
 
 __all__ = [
     "Interval",
+    "ProportionInterval",
     "depth_error",
     "final_abs_max",
     "iae",
@@ -37,6 +38,7 @@ __all__ = [
     "mean_ci",
     "overshoot",
     "pitch_sync_rms",
+    "proportion_ci",
     "rollout_metrics",
     "settling_time",
     "sign_changes",
@@ -401,11 +403,42 @@ class Interval:
         return self.mean + self.half_width
 
 
+def _confidence(confidence) -> float:
+    try:
+        c = float(confidence)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"confidence must be a number in (0, 1), got {confidence!r}") from exc
+    if not (0.0 < c < 1.0):
+        raise ValueError(f"confidence must be a number in (0, 1), got {confidence!r}")
+    return c
+
+
+def _present(values, allowed: str = "numbers") -> list:
+    """The non-None scalar entries of a 1-D iterable; ``allowed`` words the errors."""
+    if isinstance(values, np.ndarray) and values.ndim != 1:
+        raise ValueError(f"values must be 1-D, got an array of shape {values.shape}")
+    try:
+        items = list(values)
+    except TypeError as exc:
+        raise ValueError(f"values must be a 1-D sequence of {allowed} (None = missing)"
+                         ) from exc
+    kept = []
+    for v in items:
+        if v is None:
+            continue
+        if isinstance(v, (str, bytes)) or np.ndim(v) != 0:
+            raise ValueError(f"values must contain only {allowed} or None, got {v!r}")
+        kept.append(v)
+    return kept
+
+
 def mean_ci(values: Iterable, confidence: float = 0.95) -> Interval:
     """Mean and Student-t confidence half-width of a sample.
 
     ``half_width = t_{(1 + confidence)/2, n-1} * s / sqrt(n)`` with ``s`` the sample
-    standard deviation (``ddof=1``).
+    standard deviation (``ddof=1``).  For 0/1 outcomes (success rates) use
+    :func:`proportion_ci`: this interval has zero width when all values agree and
+    can leave [0, 1].
 
     Parameters
     ----------
@@ -427,24 +460,9 @@ def mean_ci(values: Iterable, confidence: float = 0.95) -> Interval:
         If ``values`` is not a 1-D sequence of numbers/None, contains NaN/inf, or has
         no non-None entry; or if ``confidence`` is not in (0, 1).
     """
-    try:
-        c = float(confidence)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"confidence must be a number in (0, 1), got {confidence!r}") from exc
-    if not (0.0 < c < 1.0):
-        raise ValueError(f"confidence must be a number in (0, 1), got {confidence!r}")
-    if isinstance(values, np.ndarray) and values.ndim != 1:
-        raise ValueError(f"values must be 1-D, got an array of shape {values.shape}")
-    try:
-        items = list(values)
-    except TypeError as exc:
-        raise ValueError("values must be a 1-D sequence of numbers (None = missing)") from exc
+    c = _confidence(confidence)
     kept: list[float] = []
-    for v in items:
-        if v is None:
-            continue
-        if isinstance(v, (str, bytes)) or np.ndim(v) != 0:
-            raise ValueError(f"values must contain only numbers or None, got {v!r}")
+    for v in _present(values):
         try:
             f = float(v)
         except (TypeError, ValueError) as exc:
@@ -462,6 +480,93 @@ def mean_ci(values: Iterable, confidence: float = 0.95) -> Interval:
     sem = float(np.std(arr, ddof=1)) / math.sqrt(n)
     q = float(stats.t.ppf(0.5 * (1.0 + c), n - 1))
     return Interval(mean, q * sem, n)
+
+
+@dataclass(frozen=True)
+class ProportionInterval:
+    """Sample proportion ``k / n`` with a (generally asymmetric) confidence interval.
+
+    Attributes
+    ----------
+    mean : float
+        The proportion ``k / n`` (named like :attr:`Interval.mean`: the mean of the
+        0/1 values).
+    low, high : float
+        Lower and upper confidence bounds, ``0 <= low <= mean <= high <= 1``.
+    n : int
+        Number of values used (``None`` entries excluded).
+    k : int
+        Number of values equal to 1 (``True``).
+    """
+
+    mean: float
+    low: float
+    high: float
+    n: int
+    k: int
+
+
+def proportion_ci(values: Iterable, confidence: float = 0.95) -> ProportionInterval:
+    """Proportion of ones and its Wilson score confidence interval.
+
+    With ``k`` ones among ``n`` values, ``p = k / n`` and
+    ``z = Phi^{-1}((1 + confidence) / 2)`` (standard normal quantile), the Wilson
+    score interval without continuity correction (Wilson 1927) is::
+
+        centre     = (p + z^2 / (2 n)) / (1 + z^2 / n)
+        half_width = z / (1 + z^2 / n) * sqrt(p (1 - p) / n + z^2 / (4 n^2))
+        [low, high] = [centre - half_width, centre + half_width]
+
+    It stays inside [0, 1] and has non-zero width when all outcomes agree
+    (10 of 10 at 95 %: [0.7225, 1]), unlike the Student-t interval of
+    :func:`mean_ci`, which gives zero width there; it keeps close to nominal
+    coverage for the small n of the benchmark (Brown, Cai & DasGupta 2001).
+    The bound at ``k = 0`` (``k = n``) is exactly 0 (1).
+
+    Parameters
+    ----------
+    values : iterable of {0, 1, bool, None}, length n
+        Outcomes (e.g. the ``success`` column). ``None`` entries are treated as
+        missing and dropped, as in :func:`mean_ci`; ``0.0`` / ``1.0`` are accepted.
+    confidence : float, optional
+        Confidence level, strictly between 0 and 1.
+
+    Returns
+    -------
+    ProportionInterval
+        ``ProportionInterval(mean=k/n, low, high, n, k)``.
+
+    Raises
+    ------
+    ValueError
+        If ``values`` is not a 1-D sequence, contains an entry other than 0, 1,
+        ``True``, ``False`` or None, or has no non-None entry; or if ``confidence``
+        is not in (0, 1).
+    """
+    c = _confidence(confidence)
+    allowed = "0, 1 (or False, True)"
+    ones = 0
+    n = 0
+    for v in _present(values, allowed):
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            f = math.nan
+        if f not in (0.0, 1.0):  # NaN is neither
+            raise ValueError(f"values must contain only {allowed} or None, got {v!r}")
+        ones += int(f)
+        n += 1
+    if n == 0:
+        raise ValueError("values must contain at least one non-None 0/1 value")
+    p = ones / n
+    z = float(stats.norm.ppf(0.5 * (1.0 + c)))
+    z2n = z * z / n
+    centre = (p + 0.5 * z2n) / (1.0 + z2n)
+    half = z / (1.0 + z2n) * math.sqrt(p * (1.0 - p) / n + 0.25 * z2n / n)
+    # the exact bounds at k = 0 and k = n are 0 and 1; round-off would give 1 - 1e-16
+    low = 0.0 if ones == 0 else max(0.0, centre - half)
+    high = 1.0 if ones == n else min(1.0, centre + half)
+    return ProportionInterval(p, low, high, n, ones)
 
 
 def rollout_metrics(

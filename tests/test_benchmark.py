@@ -104,6 +104,7 @@ def test_summary_interval_is_mean_ci_of_the_csv_column(run):
     import json
 
     summary = json.loads((out / "summary.json").read_text())["summary"]
+    assert bm.PROPORTION_COLUMNS == ("success", "settled", "terminated")
     for sc in SCENARIOS:
         for pol in POLICIES:
             mine = [r for r in rows if r["scenario"] == sc and r["policy"] == pol]
@@ -113,11 +114,37 @@ def test_summary_interval_is_mean_ci_of_the_csv_column(run):
                 if all(v is None for v in values):
                     assert stat["n"] == 0
                     continue
+                if m.proportion:  # the 0/1 columns: Wilson bounds, no symmetric half-width
+                    pc = metrics.proportion_ci(values)
+                    assert stat == {"mean": pc.mean, "half_width": None, "low": pc.low,
+                                    "high": pc.high, "n": pc.n, "k": pc.k,
+                                    "interval": "wilson"}
+                    continue
+                assert set(stat) == {"mean", "half_width", "n"}  # unchanged for old readers
                 ci = metrics.mean_ci(values)
                 assert stat["mean"] == ci.mean and stat["n"] == ci.n
                 assert stat["half_width"] == ci.half_width or (
                     math.isnan(ci.half_width) and stat["half_width"] is None
                     or math.isnan(stat["half_width"]))
+
+
+def test_summary_md_shows_rates_with_wilson_bounds(run):
+    out, result = run
+    md = (out / "summary.md").read_text()
+    assert "95 % Wilson score interval" in md and "`100 % [72, 100]`" in md  # caption
+    rates = [m.column for m in bm.METRICS if m.proportion]
+    sections = {part.splitlines()[0]: part for part in md.split("\n## ")[1:]}
+    for sc in SCENARIOS:
+        for pol in POLICIES:
+            row = next(line for line in sections[sc].splitlines()
+                       if line.startswith(f"| `{pol}` |"))
+            cells = [c.strip() for c in row.strip("|").split("|")][1:]  # after the policy
+            by_col = dict(zip((m.column for m in bm.METRICS), cells))
+            for col in rates:
+                st = result.summary[sc][pol][col]
+                assert by_col[col] == (f"{100 * st['mean']:.0f} % [{100 * st['low']:.0f}, "
+                                       f"{100 * st['high']:.0f}]")
+                assert "±" not in by_col[col]
 
 
 def _log(depth, rudder, reason=None, dt=1.0):
@@ -163,6 +190,28 @@ def test_metrics_and_aggregation_on_synthetic_trajectories():
     assert s["termination_reasons"] == {"max_pitch": 1}
     assert s["depth_settling_time_s"] == {"mean": 2.0, "half_width": s["depth_settling_time_s"]
                                           ["half_width"], "n": 1}
+    # 1 of 3 at 95 %: Wilson bounds from the closed form
+    # (2k + z^2 -+ z sqrt(z^2 + 4k(n-k)/n)) / (2(n + z^2)), z = 1.959963984540054
+    z = 1.959963984540054
+    root = z * math.sqrt(z * z + 4 * 1 * 2 / 3)
+    low, high = (2 + z * z - root) / (2 * (3 + z * z)), (2 + z * z + root) / (2 * (3 + z * z))
+    for col in ("success", "settled", "terminated"):
+        assert s[col]["low"] == pytest.approx(low, rel=1e-12) == pytest.approx(0.0614919, abs=1e-7)
+        assert s[col]["high"] == pytest.approx(high, rel=1e-12)
+        assert (s[col]["n"], s[col]["k"], s[col]["half_width"]) == (3, 1, None)
+    # all episodes agree: the interval still has width, and stays inside [0, 1]
+    s = bm.summarize([dict(m, policy="p", scenario="s", episode=e) for e in range(10)])["s"]["p"]
+    assert (s["success"]["mean"], s["success"]["high"]) == (1.0, 1.0)
+    assert s["success"]["low"] == pytest.approx(0.7224672, abs=1e-7)
+    assert (s["terminated"]["mean"], s["terminated"]["low"]) == (0.0, 0.0)
+    assert s["terminated"]["high"] == pytest.approx(0.2775328, abs=1e-7)
+    assert bm._fmt_ci(s["success"], "{:.2f}") == "100 % [72, 100]"
+    assert bm._fmt_ci(s["terminated"], "{:.2f}") == "0 % [0, 28]"
+    # an all-None 0/1 column (never produced by episode_metrics, but readable)
+    empty = bm.summarize([{"policy": "p", "scenario": "s", "termination_reason": None,
+                           **{m.column: None for m in bm.METRICS}}])["s"]["p"]["success"]
+    assert (empty["mean"], empty["low"], empty["high"], empty["n"]) == (None, None, None, 0)
+    assert bm._fmt_ci(empty, "{:.2f}") == "-"
 
 
 def test_a_terminated_world_is_logged_until_its_end():
@@ -259,12 +308,28 @@ def test_robustness_sweep(tmp_path):
     csv_rows = rb.read_robustness(tmp_path / "robustness.csv")  # one row per policy x level x ep
     assert sorted((r["policy"], r["condition"], r["episode"]) for r in csv_rows) == sorted(
         (p, c.label, e) for p in ("smc-bl", "pid") for c in conds for e in range(2))
-    # the summary is mean_ci of the CSV column, per (condition, policy)
+    # the summary is mean_ci of the CSV column, per (condition, policy); proportion_ci
+    # (Wilson bounds, no symmetric half-width) of the 0/1 columns
     for s in result.summary:
-        mine = [r["depth_iae_m_s"] for r in csv_rows
+        mine = [r for r in csv_rows
                 if r["condition"] == s["condition"] and r["policy"] == s["policy"]]
         assert s["n"] == 2 and s["depth_iae_m_s_mean"] == pytest.approx(
-            metrics.mean_ci(mine).mean, rel=1e-12)
+            metrics.mean_ci([r["depth_iae_m_s"] for r in mine]).mean, rel=1e-12)
+        for col in ("success", "settled", "terminated"):
+            pc = metrics.proportion_ci([r[col] for r in mine])
+            assert (s[f"{col}_mean"], s[f"{col}_low"], s[f"{col}_high"], s[f"{col}_hw"]) == (
+                pc.mean, pc.low, pc.high, None)
+    import csv
+
+    with (tmp_path / "robustness_summary.csv").open() as fh:
+        header = next(csv.reader(fh))
+    assert tuple(header) == rb.SUMMARY_COLUMNS
+    assert header[:18] == ["base_scenario", "sweep", "level", "condition", "policy", "n",
+                           *(f"{m}_{k}" for m in rb.SUMMARY_METRICS for k in ("mean", "hw"))]
+    assert header[18:] == ["success_low", "success_high", "settled_low", "settled_high",
+                           "terminated_low", "terminated_high"]
+    md = (tmp_path / "robustness.md").read_text()
+    assert "### loss: success rate [%, 95 % Wilson]" in md and "Wilson score interval" in md
     # the faults are applied: a 1 s delay changes the followers' trajectories
     iae = {(r["policy"], r["condition"], r["episode"]): r["depth_iae_m_s"] for r in csv_rows}
     for (pol, cond, e), v in iae.items():  # the paired ratio, by hand

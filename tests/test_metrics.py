@@ -9,8 +9,10 @@ import math
 import numpy as np
 import pytest
 
+from auv_coord_env import metrics
 from auv_coord_env.metrics import (
     Interval,
+    ProportionInterval,
     depth_error,
     final_abs_max,
     iae,
@@ -18,6 +20,7 @@ from auv_coord_env.metrics import (
     mean_ci,
     overshoot,
     pitch_sync_rms,
+    proportion_ci,
     rollout_metrics,
     settling_time,
     sign_changes,
@@ -356,6 +359,115 @@ def test_mean_ci_rejects_bad_values(values):
 def test_mean_ci_rejects_bad_confidence(confidence):
     with pytest.raises(ValueError, match=r"^confidence"):
         mean_ci([1.0, 2.0], confidence=confidence)
+
+
+# ---------------------------------------------------------------------------
+# proportion_ci (Wilson score interval)
+# ---------------------------------------------------------------------------
+
+# standard normal quantiles (table values, not from scipy)
+Z975 = 1.959963984540054  # 95 % two-sided
+Z950 = 1.6448536269514722  # 90 % two-sided
+
+
+def wilson(k, n, z=Z975):
+    """The Wilson bounds in the closed form (2k + z^2 -+ z sqrt(z^2 + 4k(n-k)/n)) / (2(n + z^2)),
+    algebraically equal to the centre / half-width form of the docstring."""
+    root = z * math.sqrt(z * z + 4.0 * k * (n - k) / n)
+    return ((2 * k + z * z - root) / (2 * (n + z * z)),
+            (2 * k + z * z + root) / (2 * (n + z * z)))
+
+
+def test_proportion_ci_ten_of_ten():
+    out = proportion_ci([1] * 10)
+    assert isinstance(out, ProportionInterval)
+    assert (out.mean, out.n, out.k) == (1.0, 10, 10)
+    # at k = n the lower bound is n / (n + z^2) = 10 / 13.841459 = 0.7224672
+    assert out.low == pytest.approx(10 / (10 + Z975**2), rel=1e-12)
+    assert out.low == pytest.approx(0.7224672, abs=1e-7)
+    assert out.low == pytest.approx(wilson(10, 10)[0], rel=1e-12)
+    assert out.high == 1.0  # exactly: not 1 - 1e-16
+    # the Student-t interval of the same values has zero width
+    assert mean_ci([1] * 10).half_width == 0.0
+
+
+def test_proportion_ci_zero_of_ten_mirrors_ten_of_ten():
+    out = proportion_ci([0] * 10)
+    assert (out.mean, out.n, out.k) == (0.0, 10, 0)
+    assert out.low == 0.0
+    assert out.high == pytest.approx(Z975**2 / (10 + Z975**2), rel=1e-12)  # z^2 / (n + z^2)
+    assert out.high == pytest.approx(0.2775328, abs=1e-7)
+    assert out.high == pytest.approx(1.0 - proportion_ci([1] * 10).low, rel=1e-12)
+
+
+def test_proportion_ci_five_of_ten_is_symmetric_about_one_half():
+    out = proportion_ci([1, 0] * 5)
+    assert out.mean == 0.5 and out.k == 5
+    # centre 1/2; half-width z / (1 + z^2/10) * sqrt(1/40 + z^2/400) = 0.2634069
+    assert out.low == pytest.approx(0.2365931, abs=1e-7)
+    assert out.high == pytest.approx(0.7634069, abs=1e-7)
+    assert out.low + out.high == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("k, n", [(1, 10), (3, 10), (9, 10), (1, 3), (2, 3), (7, 20), (1, 1)])
+def test_proportion_ci_matches_the_closed_form(k, n):
+    out = proportion_ci([1] * k + [0] * (n - k))
+    low, high = wilson(k, n)
+    assert out.mean == pytest.approx(k / n) and (out.n, out.k) == (n, k)
+    assert out.low == pytest.approx(low, rel=1e-12)
+    assert out.high == pytest.approx(high, rel=1e-12)
+
+
+def test_proportion_ci_other_confidence():
+    out = proportion_ci([1] * 10, confidence=0.90)
+    assert out.low == pytest.approx(wilson(10, 10, Z950)[0], rel=1e-12)
+    assert out.low > proportion_ci([1] * 10).low  # narrower at a lower confidence
+
+
+def test_proportion_ci_bounds_inside_unit_interval_and_contain_the_rate():
+    for n in range(1, 31):
+        for k in range(n + 1):
+            out = proportion_ci([1] * k + [0] * (n - k))
+            assert 0.0 <= out.low <= out.mean <= out.high <= 1.0, (k, n)
+            assert out.high - out.low > 0.0, (k, n)  # never claims certainty
+
+
+def test_proportion_ci_accepts_bools_floats_numpy_and_drops_none():
+    ref = proportion_ci([1, 0, 1])
+    for values in ([True, False, True], [1.0, 0.0, 1.0], [None, 1, 0, None, 1],
+                   np.array([1, 0, 1]), np.array([True, False, True]),
+                   (np.int64(1), np.float64(0.0), np.bool_(True))):
+        assert proportion_ci(values) == ref, values
+    assert ref.n == 3 and ref.k == 2
+
+
+def test_proportion_ci_is_frozen_and_json_serialisable():
+    out = proportion_ci([1, 0])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        out.low = 0.0  # type: ignore[misc]
+    json.dumps(dataclasses.asdict(out))
+    assert "proportion_ci" in metrics.__all__ and "ProportionInterval" in metrics.__all__
+
+
+@pytest.mark.parametrize(
+    "values",
+    [[0.5], [1, 2], [-1], [1, float("nan")], [float("inf")], ["1"], [[1, 0]],
+     np.ones((2, 2)), [], [None, None], 3.0],
+)
+def test_proportion_ci_rejects_bad_values(values):
+    with pytest.raises(ValueError, match=r"^values"):
+        proportion_ci(values)
+
+
+def test_proportion_ci_error_names_the_allowed_values():
+    with pytest.raises(ValueError, match=r"values must contain only 0, 1 .*got 0\.5"):
+        proportion_ci([1, 0.5])
+
+
+@pytest.mark.parametrize("confidence", [0.0, 1.0, 1.5, -0.1, float("nan"), "high"])
+def test_proportion_ci_rejects_bad_confidence(confidence):
+    with pytest.raises(ValueError, match=r"^confidence"):
+        proportion_ci([1, 0], confidence=confidence)
 
 
 # ---------------------------------------------------------------------------

@@ -3,8 +3,9 @@
 ``run_benchmark(policies, scenarios, episodes=K, seed=S, out=DIR)`` (also
 ``auv-coord benchmark``) flies each policy on K episodes of each scenario and
 writes ``DIR/results.csv`` (one row per policy, scenario and episode),
-``DIR/summary.md`` / ``DIR/summary.json`` (mean and 95 % Student-t interval of
-every metric per policy and scenario), ``DIR/depth_<scenario>.png`` (depth
+``DIR/summary.md`` / ``DIR/summary.json`` (per policy and scenario: the mean and
+95 % Student-t interval of every metric, the rate and 95 % Wilson score interval of
+the 0/1 columns :data:`PROPORTION_COLUMNS`), ``DIR/depth_<scenario>.png`` (depth
 trajectories of the first episode(s), one panel per policy),
 ``DIR/depth_overlay_<scenario>.png`` (episode 0 of every policy overlaid: fleet-mean
 depth and worst-vehicle depth error) and ``DIR/bar_<metric>.png`` (one bar chart per
@@ -73,6 +74,7 @@ __all__ = [
     "CSV_COLUMNS",
     "LEARNED_PREFIXES",
     "METRICS",
+    "PROPORTION_COLUMNS",
     "SCRIPTED_POLICIES",
     "BenchmarkResult",
     "BenchmarkScenario",
@@ -133,23 +135,29 @@ SETTLE_BAND = 0.2
 # ------------------------------------------------------------------ metrics
 @dataclass(frozen=True)
 class Metric:
-    """One column of ``results.csv`` that the summary aggregates."""
+    """One column of ``results.csv`` that the summary aggregates.
+
+    ``proportion``: a 0/1 outcome per episode, summarised as a rate with the Wilson
+    score interval (:func:`~auv_coord_env.metrics.proportion_ci`) instead of the
+    Student-t interval of the mean (:func:`~auv_coord_env.metrics.mean_ci`).
+    """
 
     column: str
     label: str  # short header
     unit: str
     description: str
     fmt: str = "{:.3g}"
+    proportion: bool = False
 
 
 #: The summarised metrics, in the order of the tables (``docs/benchmark.md`` defines them).
 METRICS: tuple[Metric, ...] = (
     Metric("success", "success", "-", "1 if the episode ran to the end (no termination) and "
-           "every vehicle is within the band of z_d at the last sample", "{:.2f}"),
+           "every vehicle is within the band of z_d at the last sample", "{:.2f}", proportion=True),
     Metric("settled", "settled", "-", "1 if depth_settling_time_s exists (no termination, every "
-           "vehicle stays within the band from some time on)", "{:.2f}"),
+           "vehicle stays within the band from some time on)", "{:.2f}", proportion=True),
     Metric("terminated", "terminated", "-", "1 if the episode ended early (safety violation: "
-           "surface, max_depth, max_pitch or non_finite)", "{:.2f}"),
+           "surface, max_depth, max_pitch or non_finite)", "{:.2f}", proportion=True),
     Metric("depth_iae_m_s", "IAE", "m s", "sum over vehicles of the integral of |z_i - z_d| "
            "(trapezoidal) over the flown part", "{:.1f}"),
     Metric("depth_settling_time_s", "settle", "s", "first time after which every |z_i - z_d| "
@@ -172,6 +180,8 @@ METRICS: tuple[Metric, ...] = (
            "last sample", "{:.3g}"),
 )
 
+#: The 0/1 columns (one outcome per episode): summarised with the Wilson interval.
+PROPORTION_COLUMNS: tuple[str, ...] = tuple(m.column for m in METRICS if m.proportion)
 
 #: Columns of ``results.csv``, in order.
 CSV_COLUMNS: tuple[str, ...] = (
@@ -725,10 +735,18 @@ def run_benchmark(
 
 def summarize(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95
               ) -> dict[str, dict[str, dict[str, Any]]]:
-    """``{scenario: {policy: {...}}}``: per metric column ``{"mean", "half_width", "n"}``
-    (:func:`auv_coord_env.metrics.mean_ci`; None values dropped; an all-None column
-    gives mean None and n 0), plus ``episodes`` and ``termination_reasons``
-    (``{reason: count}``)."""
+    """``{scenario: {policy: {...}}}``, per metric column of :data:`METRICS`:
+
+    * ``{"mean", "half_width", "n"}``: the mean and Student-t half-width of
+      :func:`auv_coord_env.metrics.mean_ci`;
+    * for the 0/1 columns :data:`PROPORTION_COLUMNS` instead ``{"mean", "half_width":
+      None, "low", "high", "n", "k", "interval": "wilson"}``: the rate ``k / n`` and
+      the Wilson score bounds of :func:`auv_coord_env.metrics.proportion_ci`
+      (``half_width`` None: the interval is not symmetric, and a reader that only
+      knows ``mean ± half_width`` shows no interval rather than a wrong one);
+
+    None values dropped; an all-None column gives mean None (and low / high None) and
+    n 0.  Plus ``episodes`` and ``termination_reasons`` (``{reason: count}``)."""
     groups: dict[str, dict[str, list[Mapping[str, Any]]]] = {}
     for r in rows:
         groups.setdefault(r["scenario"], {}).setdefault(r["policy"], []).append(r)
@@ -738,12 +756,7 @@ def summarize(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95
         for pol, rs in by_policy.items():
             entry: dict[str, Any] = {"episodes": len(rs)}
             for m in METRICS:
-                values = [r[m.column] for r in rs]
-                if all(v is None for v in values):
-                    entry[m.column] = {"mean": None, "half_width": None, "n": 0}
-                    continue
-                ci = metrics.mean_ci(values, confidence)
-                entry[m.column] = {"mean": ci.mean, "half_width": ci.half_width, "n": ci.n}
+                entry[m.column] = _stat([r[m.column] for r in rs], m.proportion, confidence)
             reasons: dict[str, int] = {}
             for r in rs:
                 if r["termination_reason"]:
@@ -751,6 +764,22 @@ def summarize(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95
             entry["termination_reasons"] = reasons
             out[sc][pol] = entry
     return out
+
+
+def _stat(values: Sequence[Any], proportion: bool, confidence: float) -> dict[str, Any]:
+    """One metric's summary entry (see :func:`summarize`)."""
+    empty = all(v is None for v in values)
+    if not proportion:
+        if empty:
+            return {"mean": None, "half_width": None, "n": 0}
+        ci = metrics.mean_ci(values, confidence)
+        return {"mean": ci.mean, "half_width": ci.half_width, "n": ci.n}
+    if empty:
+        return {"mean": None, "half_width": None, "low": None, "high": None, "n": 0, "k": 0,
+                "interval": "wilson"}
+    pc = metrics.proportion_ci(values, confidence)
+    return {"mean": pc.mean, "half_width": None, "low": pc.low, "high": pc.high, "n": pc.n,
+            "k": pc.k, "interval": "wilson"}
 
 
 def _cell(value: Any) -> str:
@@ -794,7 +823,18 @@ def read_results(path: str | PathLike, str_columns: Iterable[str] = ()
     return out
 
 
+def _fmt_rate(mean: float | None, low: float | None, high: float | None) -> str:
+    """A rate with its bounds in per cent: ``100 % [72, 100]``."""
+    if mean is None:
+        return "-"
+    if low is None or high is None:
+        return f"{100 * mean:.0f} %"
+    return f"{100 * mean:.0f} % [{100 * low:.0f}, {100 * high:.0f}]"
+
+
 def _fmt_ci(stat: Mapping[str, Any], fmt: str) -> str:
+    if "low" in stat:  # a proportion: asymmetric Wilson bounds
+        return _fmt_rate(stat["mean"], stat["low"], stat["high"])
     if stat["mean"] is None:
         return "-"
     text = fmt.format(stat["mean"])
@@ -805,7 +845,8 @@ def _fmt_ci(stat: Mapping[str, Any], fmt: str) -> str:
 
 
 def format_summary(result: BenchmarkResult) -> str:
-    """``summary.md``: settings, then per scenario one table (mean ± 95 % half-width)."""
+    """``summary.md``: settings, then per scenario one table (mean ± 95 % half-width;
+    the 0/1 columns as a rate in per cent with the 95 % Wilson bounds)."""
     s = result.settings
     lines = ["# Benchmark summary", ""]
     if s.get("command"):
@@ -815,8 +856,10 @@ def format_summary(result: BenchmarkResult) -> str:
          f"{'batched' if s['batch'] else 'one world per episode'}; band {s['band_m']} m. "
          "Cells: mean ± half-width of the 95 % Student-t interval over episodes "
          "(`metrics.mean_ci`; no ± when the half-width is below 1e-6 of the mean, e.g. "
-         "all values equal). Settling time: mean over settled episodes only (n in the "
-         "`settled` column). Definitions: `docs/benchmark.md`."),
+         f"all values equal). {', '.join(PROPORTION_COLUMNS)}: per cent of episodes with "
+         "the 95 % Wilson score interval in brackets, e.g. `100 % [72, 100]` for 10 of 10 "
+         "(`metrics.proportion_ci`). Settling time: mean over settled episodes only (n in "
+         "the `settled` column). Definitions: `docs/benchmark.md`."),
         "",
     ]
     cols = list(METRICS)
@@ -979,8 +1022,20 @@ def plot_overlays(result: BenchmarkResult, out: Path) -> list[Path]:
     return paths
 
 
+def _error_bar(stat: Mapping[str, Any]) -> tuple[float, float]:
+    """(below, above) the mean: the Wilson bounds of a proportion, else ± half-width
+    (0 where there is none)."""
+    if stat.get("low") is not None and stat.get("high") is not None:
+        # max(0, ...): matplotlib rejects a negative error from round-off
+        return max(0.0, stat["mean"] - stat["low"]), max(0.0, stat["high"] - stat["mean"])
+    hw = stat.get("half_width")
+    hw = hw if hw is not None and math.isfinite(hw) else 0.0
+    return hw, hw
+
+
 def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
-    """``bar_<metric>.png``: per metric, groups = scenarios, bars = policies, 95 % CI bars."""
+    """``bar_<metric>.png``: per metric, groups = scenarios, bars = policies, 95 % CI bars
+    (Student-t; the Wilson bounds for the 0/1 columns)."""
     paths = []
     scs = result.settings["scenarios"]
     pols = result.settings["policies"]
@@ -990,18 +1045,20 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
         ax = fig.subplots()
         values = []
         for j, pol in enumerate(pols):
-            xs, ys, es = [], [], []
+            xs, ys, lo, hi = [], [], [], []
             for g, sc in enumerate(scs):
                 stat = result.summary.get(sc, {}).get(pol, {}).get(m.column)
                 if stat is None or stat["mean"] is None:
                     continue
-                hw = stat["half_width"]
                 xs.append(g + (j - (len(pols) - 1) / 2) * width)
                 ys.append(stat["mean"])
-                es.append(hw if hw is not None and math.isfinite(hw) else 0.0)
+                below, above = _error_bar(stat)
+                lo.append(below)
+                hi.append(above)
             values += ys
             if xs:
-                ax.bar(xs, ys, width * 0.95, yerr=es, capsize=3, color=f"C{j}", label=pol)
+                ax.bar(xs, ys, width * 0.95, yerr=[lo, hi], capsize=3, color=f"C{j}",
+                       label=pol)
         positive = [v for v in values if v > 0]
         if positive and min(values) >= 0 and max(positive) / min(positive) > 30:
             ax.set_yscale("log")
@@ -1009,8 +1066,9 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
         ax.set_xticklabels(scs)
         unit = "" if m.unit == "-" else f" [{m.unit}]"
         ax.set_ylabel(f"{m.label}{unit}")
-        ax.set_title(f"{m.column}: mean and 95 % interval ({result.settings['episodes']} "
-                     "episodes)", fontsize=9)
+        what = "rate and 95 % Wilson interval" if m.proportion else "mean and 95 % interval"
+        ax.set_title(f"{m.column}: {what} ({result.settings['episodes']} episodes)",
+                     fontsize=9)
         ax.grid(alpha=0.3, axis="y")
         if values:
             ax.legend(fontsize=7, loc="best")

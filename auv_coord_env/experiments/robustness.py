@@ -33,7 +33,8 @@ the fault-free IAE of the same policy and episode), ``robustness_summary.csv``,
 ``robustness.md`` (tables of depth IAE, IAE ratio, success rate and final depth
 error), and per base scenario the figures ``robustness_loss_<s>.png``,
 ``robustness_delay_<s>.png`` and ``robustness_switching_<s>.png`` (depth IAE, IAE
-ratio and success rate with 95 % intervals).
+ratio and success rate with 95 % intervals: Student-t for the means, Wilson score
+for the 0/1 rates).
 """
 
 from __future__ import annotations
@@ -49,11 +50,14 @@ from typing import Any
 from .. import metrics
 from .benchmark import (
     CSV_COLUMNS,
+    PROPORTION_COLUMNS,
     SETTLE_BAND,
     BenchmarkScenario,
     NotApplicable,
     _count,
+    _error_bar,
     _figure,
+    _fmt_rate,
     _slug,
     _split,
     episode_metrics,
@@ -69,6 +73,7 @@ __all__ = [
     "LOSS_LEVELS",
     "MEAN_OUTAGE_S",
     "ROBUSTNESS_COLUMNS",
+    "SUMMARY_COLUMNS",
     "SWEEPS",
     "Condition",
     "RobustnessResult",
@@ -293,6 +298,16 @@ def run_robustness(
 #: Metrics of the summary (columns of the rows).
 SUMMARY_METRICS: tuple[str, ...] = ("depth_iae_m_s", RATIO_COLUMN, "success", "settled",
                                     "final_depth_error_m", "terminated")
+#: The 0/1 metrics of the summary: rate and Wilson bounds (``_low`` / ``_high``).
+_PROPORTIONS: tuple[str, ...] = tuple(m for m in SUMMARY_METRICS if m in PROPORTION_COLUMNS)
+#: Columns of ``robustness_summary.csv``: ``<metric>_mean`` / ``_hw`` for every metric
+#: (as before the Wilson bounds were added), then ``<metric>_low`` / ``_high`` of the 0/1
+#: ones at the end, so that readers of the older columns are unaffected.
+SUMMARY_COLUMNS: tuple[str, ...] = (
+    "base_scenario", "sweep", "level", "condition", "policy", "n",
+    *(f"{m}_{k}" for m in SUMMARY_METRICS for k in ("mean", "hw")),
+    *(f"{m}_{k}" for m in _PROPORTIONS for k in ("low", "high")),
+)
 
 
 def add_iae_ratio(rows: Sequence[dict[str, Any]]) -> None:
@@ -318,8 +333,13 @@ def read_robustness(path: str | PathLike) -> list[dict[str, Any]]:
 
 
 def summarize_robustness(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (base scenario, condition, policy): ``<metric>_mean`` / ``_hw`` (95 %
-    Student-t, :func:`~auv_coord_env.metrics.mean_ci`) and ``n`` for :data:`SUMMARY_METRICS`."""
+    """One row per (base scenario, condition, policy): ``n`` and, for :data:`SUMMARY_METRICS`,
+    ``<metric>_mean`` / ``_hw`` (95 % Student-t, :func:`~auv_coord_env.metrics.mean_ci`).
+
+    The 0/1 metrics (``success``, ``settled``, ``terminated``) get the rate as
+    ``<metric>_mean``, ``<metric>_hw`` None (the interval is not symmetric) and the 95 %
+    Wilson score bounds ``<metric>_low`` / ``<metric>_high``
+    (:func:`~auv_coord_env.metrics.proportion_ci`)."""
     groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["base_scenario"], r["condition"], r["policy"]), []).append(r)
@@ -330,7 +350,16 @@ def summarize_robustness(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, An
                              "n": len(rs)}
         for m in SUMMARY_METRICS:
             values = [r[m] for r in rs]
-            if all(v is None for v in values):
+            empty = all(v is None for v in values)
+            if m in _PROPORTIONS:
+                s[f"{m}_hw"] = None
+                if empty:
+                    s[f"{m}_mean"] = s[f"{m}_low"] = s[f"{m}_high"] = None
+                    continue
+                pc = metrics.proportion_ci(values)
+                s[f"{m}_mean"], s[f"{m}_low"], s[f"{m}_high"] = pc.mean, pc.low, pc.high
+                continue
+            if empty:
                 s[f"{m}_mean"] = s[f"{m}_hw"] = None
                 continue
             ci = metrics.mean_ci(values)
@@ -351,7 +380,8 @@ def _write_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], path: 
 
 def _table(summary: Sequence[Mapping[str, Any]], base: str, sweep: str, metric: str,
            policies: Sequence[str], fmt: str) -> list[str]:
-    """A markdown table: rows = levels of ``sweep`` (with the baseline), columns = policies."""
+    """A markdown table: rows = levels of ``sweep`` (with the baseline), columns = policies;
+    mean ± half-width, or for a 0/1 metric the rate in per cent with its Wilson bounds."""
     entries = [s for s in summary if s["base_scenario"] == base
                and (s["sweep"] == sweep or s["sweep"] == "none")]
     labels = list(dict.fromkeys(s["condition"] for s in entries))
@@ -364,6 +394,10 @@ def _table(summary: Sequence[Mapping[str, Any]], base: str, sweep: str, metric: 
             s = next((x for x in entries if x["condition"] == lab and x["policy"] == p), None)
             if s is None or s[f"{metric}_mean"] is None:
                 cells.append("-")
+                continue
+            if metric in _PROPORTIONS:
+                cells.append(_fmt_rate(s[f"{metric}_mean"], s[f"{metric}_low"],
+                                       s[f"{metric}_high"]))
                 continue
             text = fmt.format(s[f"{metric}_mean"])
             hw = s[f"{metric}_hw"]
@@ -384,14 +418,17 @@ def format_robustness(result: RobustnessResult) -> str:
         lines += ["```", s["command"], "```", ""]
     lines += [(f"Episodes per condition: {s['episodes']}, seed {s['seed']}; band {s['band_m']} "
                "m; cells: mean ± 95 % Student-t half-width over episodes (same initial depths "
-               "at every level). Leader link ideal; follower links faulty."), ""]
+               "at every level); success rate: per cent of episodes with the 95 % Wilson "
+               "score interval in brackets, e.g. `100 % [72, 100]` for 10 of 10. Leader link "
+               "ideal; follower links faulty."), ""]
     for base in s["scenarios"]:
         lines += [f"## {base} ({s['duration_s'][base]:g} s)", ""]
         for sweep in SWEEPS:
             for metric, title, fmt in (("depth_iae_m_s", "depth IAE [m s]", "{:.0f}"),
                                        (RATIO_COLUMN, "depth IAE / fault-free IAE (paired "
                                         "per episode)", "{:.3f}"),
-                                       ("success", "success rate", "{:.2f}"),
+                                       ("success", "success rate [%, 95 % Wilson]",
+                                        "{:.2f}"),
                                        ("final_depth_error_m", "final depth error [m]",
                                         "{:.3g}")):
                 lines += [f"### {sweep}: {title}", ""]
@@ -408,9 +445,7 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     """Write robustness.csv, robustness_summary.csv, robustness.md and the figures."""
     out.mkdir(parents=True, exist_ok=True)
     files = [_write_csv(result.rows, ALL_COLUMNS, out / "robustness.csv")]
-    cols = ["base_scenario", "sweep", "level", "condition", "policy", "n"]
-    cols += [f"{m}_{k}" for m in SUMMARY_METRICS for k in ("mean", "hw")]
-    files.append(_write_csv(result.summary, cols, out / "robustness_summary.csv"))
+    files.append(_write_csv(result.summary, SUMMARY_COLUMNS, out / "robustness_summary.csv"))
     md = out / "robustness.md"
     md.write_text(format_robustness(result))
     files.append(md)
@@ -426,11 +461,18 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
 _MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
 
 
+def _error(s: Mapping[str, Any], metric: str) -> tuple[float, float]:
+    """(below, above) the mean of ``metric`` in summary row ``s`` (Wilson bounds of a 0/1
+    metric, else ± half-width)."""
+    return _error_bar({"mean": s[f"{metric}_mean"], "half_width": s[f"{metric}_hw"],
+                       "low": s.get(f"{metric}_low"), "high": s.get(f"{metric}_high")})
+
+
 def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Path | None:
     """``robustness_<sweep>_<base>.png``: per level, one line per policy with 95 % intervals
-    as error bars: depth IAE (log scale), the paired IAE ratio to the fault-free episode,
-    and the success rate.  Policies are offset slightly along x so that equal curves
-    stay visible."""
+    as error bars: depth IAE (log scale), the paired IAE ratio to the fault-free episode
+    (Student-t), and the success rate (Wilson score bounds).  Policies are offset
+    slightly along x so that equal curves stay visible."""
     entries = [s for s in result.summary if s["base_scenario"] == base
                and (s["sweep"] == sweep or s["sweep"] == "none")]
     if not any(s["sweep"] == sweep for s in entries):
@@ -455,12 +497,12 @@ def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Pa
             continue
         off = (j - (len(pols) - 1) / 2) * 0.012 * span
         for ax, (metric, _) in zip(axes, panels):
-            pts = [(xs[s["condition"]], s[f"{metric}_mean"], s[f"{metric}_hw"]) for s in mine
+            pts = [(xs[s["condition"]], s[f"{metric}_mean"], _error(s, metric)) for s in mine
                    if s[f"{metric}_mean"] is not None]
             if not pts:
                 continue
             x, y, e = zip(*pts)
-            err = [v if v is not None and math.isfinite(v) else 0.0 for v in e]
+            err = [[b for b, _ in e], [a for _, a in e]]  # (below, above): Wilson is asymmetric
             ax.errorbar([xi + off for xi in x], y, yerr=err, marker=_MARKERS[j % len(_MARKERS)],
                         ms=4, lw=1, capsize=2, color=f"C{j}", label=pol,
                         ls="none" if ticks else "-", mfc="none" if j % 2 else None)
@@ -476,9 +518,9 @@ def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Pa
     axes[0].set_yscale("log")
     axes[1].axhline(1.0, color="k", lw=0.6, ls=":")
     axes[2].set_ylim(-0.05, 1.05)
-    axes[2].legend(fontsize=7, loc="center right")  # 0 / 1 points leave the middle free
+    axes[2].legend(fontsize=7, loc="best")  # the Wilson bars reach into the middle
     fig.suptitle(f"{base}: {sweep} ({result.settings['episodes']} episodes per point, "
-                 "mean and 95 % interval)", fontsize=10)
+                 "mean and 95 % interval; success: Wilson)", fontsize=10)
     fig.tight_layout()
     path = out / f"robustness_{sweep}_{_slug(base)}.png"
     fig.savefig(path, dpi=90)
