@@ -113,7 +113,9 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--timesteps", type=_positive_int, default=None,
                     help="total environment steps, summed over sub-envs (default: the "
                     "config's n_timesteps; with --resume, the total to reach)")
-    tr.add_argument("--seed", type=_nonnegative_int, default=0, help="random seed (default 0)")
+    tr.add_argument("--seed", type=_nonnegative_int, default=0,
+                    help="random seed (default 0); with --resume give the original run's seed: "
+                    "the resumed segment is seeded from it and the checkpoint's step count")
     tr.add_argument("--out", required=True, help="run directory, e.g. runs/NAME")
     tr.add_argument("--config", default=None, metavar="FILE",
                     help="hyperparameter YAML keyed by env id (default configs/<algo>.yaml)")
@@ -211,7 +213,8 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
         "summary.md, figures",
         description="Fly every policy on the same K seeded episodes of every scenario and write "
         "results.csv (one row per policy, scenario and episode), summary.md / summary.json "
-        "(mean and 95 percent Student-t interval per metric), depth_<scenario>.png and "
+        "(mean and 95 percent interval per metric: Student-t, Wilson for the 0/1 columns), "
+        "depth_<scenario>.png and "
         "bar_<metric>.png. See docs/benchmark.md.",
     )
     bm.add_argument("--plot-episodes", type=_nonnegative_int, default=1, metavar="E",

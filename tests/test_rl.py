@@ -256,6 +256,75 @@ def test_resume_continues_the_step_count(tmp_path):
         _train(tmp_path, "ppo", MA, "again", timesteps=192, resume=ckpts[0])
 
 
+def test_segment_seed_is_the_seed_for_a_fresh_run_and_new_after_a_checkpoint():
+    assert rl.segment_seed(3, 0) == 3  # fresh runs keep their streams
+    seeds = {rl.segment_seed(3, n) for n in (192, 384, 10_000)} | {rl.segment_seed(4, 192)}
+    assert len(seeds) == 4 and 3 not in seeds
+    assert all(0 <= s < 2**31 for s in seeds)
+    assert rl.segment_seed(3, np.int64(192)) == rl.segment_seed(3, 192)
+    for args, name in (((-1, 5), "seed"), ((1.5, 5), "seed"), ((3, -1), "timesteps_done"),
+                       ((3, True), "timesteps_done")):
+        with pytest.raises(ValueError, match=f"^{name}: expected an integer >= 0"):
+            rl.segment_seed(*args)
+
+
+def test_resume_is_a_new_reproducible_segment_not_a_replay(tmp_path, monkeypatch):
+    """The bug: a resume seeded the env and SB3 with the original seed, so its first
+    episodes replayed the start of the run (the same random initial depths)."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from auv_coord_env.rl import training
+
+    resets = []  # the raw observations of every reset() of the env each train() built
+
+    class _Record(VecEnvWrapper):
+        def reset(self):
+            obs = self.venv.reset()
+            resets.append(obs.copy())
+            return obs
+
+        def step_wait(self):
+            return self.venv.step_wait()
+
+    make_env = training.make_env
+    monkeypatch.setattr(training, "make_env", lambda cfg, seed=None: _Record(make_env(cfg, seed)))
+    first = _train(tmp_path, "ppo", MA, "run", timesteps=192, checkpoint_freq=192)
+    ckpt = first.out / "checkpoints" / "model_192_steps.zip"
+    a = _train(tmp_path, "ppo", MA, "a", timesteps=384, resume=ckpt, checkpoint_freq=192)
+    b = _train(tmp_path, "ppo", MA, "b", timesteps=384, resume=ckpt)
+    assert len(resets) == 3  # learn() resets once; episodes end inside the VecEnv
+
+    # initial depths are drawn from [2, 38] m: the resumed segment starts elsewhere ...
+    assert first.config.env_kwargs["initial_depth_range"] == [2.0, 38.0]
+    np.testing.assert_array_equal(resets[0], make_env(first.config, 3).reset())
+    assert not np.allclose(resets[1], resets[0])
+    seg = rl.segment_seed(3, 192)
+    np.testing.assert_array_equal(resets[1], make_env(first.config, seg).reset())
+    # ... and the same everywhere it is resumed
+    np.testing.assert_array_equal(resets[2], resets[1])
+    pol_a, pol_b = LearnedPolicy.load(a.out), LearnedPolicy.load(b.out)
+    obs = np.random.default_rng(1).normal(10.0, 5.0, size=(5, pol_a.obs_dim))
+    np.testing.assert_array_equal(pol_a(obs), pol_b(obs))
+    assert not np.array_equal(pol_a(obs), LearnedPolicy.load(ckpt)(obs))  # it did train
+
+    run0, run_a = (yaml.safe_load((r.out / "run.yaml").read_text()) for r in (first, a))
+    assert (run0["seed"], run0["segment_seed"], run0["segment_start_timesteps"]) == (3, 3, 0)
+    assert (run_a["seed"], run_a["segment_seed"], run_a["segment_start_timesteps"]) == (3, seg, 192)
+    meta = yaml.safe_load((a.out / "checkpoints" / "model_384_steps.yaml").read_text())
+    assert (meta["seed"], meta["segment_seed"], meta["segment_start_timesteps"]) == (3, seg, 192)
+
+
+
+def test_resume_with_another_seed_warns(tmp_path):
+    first = _train(tmp_path, "ppo", MA, "run", timesteps=192, checkpoint_freq=192)
+    ckpt = first.out / "checkpoints" / "model_192_steps.zip"
+    hp = dict(TINY_PPO)
+    with pytest.warns(UserWarning, match=r"seeded with 3, this segment with seed=5"):
+        rl.train("ppo", MA, 384, 5, tmp_path / "other", n_envs=2, hyperparams=hp,
+                 env_kwargs={"episode_steps": 60}, final_eval=False, progress_bar=False,
+                 tensorboard=False, resume=ckpt)
+
+
 def test_cli_train_and_help(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         build_parser().parse_args(["train", "--help"])

@@ -2,7 +2,8 @@
 
 * :func:`train` - PPO / SAC on a Gymnasium id or the multi-agent ``auv_coord_v0``
   (one policy shared by all agents), hyperparameters from ``configs/<algo>.yaml``;
-  also ``auv-coord train``.  See ``docs/training.md``.
+  also ``auv-coord train``.  See ``docs/training.md``.  :func:`segment_seed` - the seed
+  of a resumed training segment.
 * :class:`LearnedPolicy` - a trained run as a deterministic controller:
   ``LearnedPolicy.load(path).act({agent: obs})`` or ``policy(obs)`` (batched).
 * :class:`SharedPolicyVecEnv` - B worlds x N agents as B * N SB3 sub-envs.
@@ -29,11 +30,13 @@ __all__ = [
     "paper_metrics",
     "resolve_config",
     "rollout",
+    "segment_seed",
     "train",
 ]
 
 _LAZY = {
     "train": "training",
+    "segment_seed": "training",
     "TrainResult": "training",
     "LearnedPolicy": "policy",
     "SharedPolicyVecEnv": "vec_env",

@@ -7,16 +7,22 @@
       config.yaml                      the resolved TrainConfig (written first)
       model.zip                        the final model
       vecnormalize.pkl                 VecNormalize statistics (if normalize)
-      run.yaml                         seed, package versions, wall time, timesteps, command
+      run.yaml                         seed, segment_seed, package versions, wall time,
+                                       timesteps, command
       eval.yaml                        paper-scenario metrics of the final model (auv_coord_v0)
       checkpoints/model_<N>_steps.zip  periodic checkpoints, with
-      checkpoints/model_vecnormalize_<N>_steps.pkl and model_<N>_steps.yaml (seed, versions,
-                                       wall time so far, config)
+      checkpoints/model_vecnormalize_<N>_steps.pkl and model_<N>_steps.yaml (seed,
+                                       segment_seed, versions, wall time so far, config)
       tb/<ALGO>_1/                     TensorBoard logs
 
 Env ids: the Gymnasium ids (``DummyVecEnv`` of ``n_envs`` copies) or
 ``auv_coord_v0``, the multi-agent env with one policy shared by all agents
 (:class:`~.vec_env.SharedPolicyVecEnv`: ``n_envs`` worlds x N agents).
+
+Seeding: a fresh run seeds everything (torch, the algorithm, the env's generator) with
+``seed``.  A resumed run is a new *segment* seeded with :func:`segment_seed` of ``seed``
+and the checkpoint's step count, so that it does not replay the random streams (initial
+states, fault draws, action noise) of the run's start; both seeds are in ``run.yaml``.
 
 torch and stable-baselines3 are imported inside the functions.
 """
@@ -27,6 +33,7 @@ import os
 import platform
 import sys
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -34,6 +41,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from .config import ALGOS, TrainConfig, resolve_config
@@ -46,13 +54,16 @@ from .policy import (
     find_run_files,
 )
 
-__all__ = ["TrainResult", "make_env", "package_versions", "train"]
+__all__ = ["TrainResult", "make_env", "package_versions", "segment_seed", "train"]
 
 EVAL_FILE = "eval.yaml"
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 CHECKPOINT_DIR = "checkpoints"
 CHECKPOINT_PREFIX = "model"
 TENSORBOARD_DIR = "tb"
+# derived seeds stay below 2**31: SB3 seeds sub-env k with seed + k and np.random.seed
+# takes at most 2**32 - 1
+_SEED_BOUND = 2**31
 _PACKAGES = ("numpy", "torch", "stable-baselines3", "gymnasium", "pettingzoo", "auv-coord-env")
 
 
@@ -77,6 +88,34 @@ def package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def segment_seed(seed: int, timesteps_done: int) -> int:
+    """The seed of a training segment that starts after ``timesteps_done`` steps.
+
+    ``0`` steps (a fresh run) gives ``seed`` itself, so fresh runs keep their streams.
+    Otherwise a value in [0, 2**31) drawn from ``SeedSequence([seed, timesteps_done])``:
+    reproducible, and unrelated to ``seed`` and to the segments that start elsewhere.
+    SB3 checkpoints hold no RNG states, so a resumed run cannot continue the original
+    streams; this keeps it from replaying their start instead.
+    """
+    for name, value in (("seed", seed), ("timesteps_done", timesteps_done)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{name}: expected an integer >= 0, got {value!r}")
+    if timesteps_done == 0:
+        return int(seed)
+    state = np.random.SeedSequence([int(seed), int(timesteps_done)]).generate_state(1, np.uint32)
+    return int(state[0]) % _SEED_BOUND
+
+
+def _checkpoint_timesteps(model_path: Path) -> int:
+    """``num_timesteps`` stored in an SB3 model zip (read before the env is built)."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, _, _ = load_from_zip_file(model_path, load_data=True, device="cpu")
+    if not data or "num_timesteps" not in data:
+        raise ValueError(f"resume: {str(model_path)!r} has no num_timesteps; not an SB3 model?")
+    return int(data["num_timesteps"])
 
 
 def _write_yaml(path: Path, data: Mapping[str, Any]) -> None:
@@ -230,7 +269,9 @@ def train(
         ``n_timesteps``.  With ``resume`` training continues from the checkpoint's
         step count up to this total.
     seed
-        Seeds SB3 (torch, the algorithm) and the env's generator.
+        Seeds SB3 (torch, the algorithm) and the env's generator.  With ``resume``,
+        pass the original run's seed: the resumed segment is seeded with
+        :func:`segment_seed` ``(seed, checkpoint steps)``, recorded as ``segment_seed``.
     out
         The run directory (created).  An existing ``model.zip`` there is an error
         unless ``overwrite`` or ``resume``.
@@ -283,17 +324,27 @@ def train(
     _write_yaml(out / CONFIG_FILE, cfg.to_dict())
     versions = package_versions()
 
-    venv = make_env(cfg, seed)
-    resumed_from, wall_before, stats_path = None, 0.0, None
+    resumed_from, wall_before, stats_path, steps_done = None, 0.0, None, 0
     if resume is not None:
         model_path, stats_path, _ = find_run_files(resume)
         resumed_from = str(model_path)
+        steps_done = _checkpoint_timesteps(model_path)
         meta = model_path.with_suffix(".yaml")
         if not meta.is_file():
             meta = model_path.parent / RUN_FILE
         if meta.is_file():
             with meta.open() as fh:
-                wall_before = float((yaml.safe_load(fh) or {}).get("wall_time_s", 0.0))
+                saved = yaml.safe_load(fh) or {}
+            wall_before = float(saved.get("wall_time_s", 0.0))
+            if saved.get("seed") is not None and saved["seed"] != seed:
+                # allowed (a deliberate new branch), but the usual cause is a forgotten
+                # --seed (the CLI's default is 0)
+                warnings.warn(f"resume: the checkpoint's run was seeded with {saved['seed']}, "
+                              f"this segment with seed={seed}; pass the original seed to "
+                              "continue that run", stacklevel=2)
+    # a resumed segment gets its own seed: the original one would replay the run's start
+    seg_seed = segment_seed(seed, steps_done)
+    venv = make_env(cfg, seg_seed)
     if cfg.normalize is not None:
         if stats_path is not None:
             venv = VecNormalize.load(str(stats_path), venv)
@@ -308,7 +359,7 @@ def train(
     if resume is not None:
         model = algo_cls.load(resumed_from, env=venv, device=device, tensorboard_log=tb,
                               verbose=verbose)
-        model.set_random_seed(seed)
+        model.set_random_seed(seg_seed)
         buffer = _replay_buffer_path(Path(resumed_from))
         if hasattr(model, "load_replay_buffer") and buffer.is_file():
             model.load_replay_buffer(str(buffer))
@@ -327,7 +378,8 @@ def train(
                          f"requested total {cfg.n_timesteps}")
 
     meta = {
-        "algo": algo, "env": env, "seed": seed, "versions": versions,
+        "algo": algo, "env": env, "seed": seed, "segment_seed": seg_seed,
+        "segment_start_timesteps": start_steps, "versions": versions,
         "resumed_from": resumed_from, "wall_time_before_s": wall_before,
         "config": cfg.to_dict(),
     }
@@ -352,7 +404,8 @@ def train(
     if save_replay_buffer and hasattr(model, "save_replay_buffer"):
         model.save_replay_buffer(str(_replay_buffer_path(model_path)))
     run = {
-        "algo": algo, "env": env, "seed": seed,
+        "algo": algo, "env": env, "seed": seed, "segment_seed": seg_seed,
+        "segment_start_timesteps": start_steps,
         "num_timesteps": int(model.num_timesteps),
         "timesteps_this_run": int(model.num_timesteps) - start_steps,
         "wall_time_s": round(wall_before + wall, 3),
