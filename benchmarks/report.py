@@ -35,6 +35,14 @@ def _verdict(ok: bool, got: float, want: float, unit: str = "x") -> str:
     return f"**missed**: {got:.1f}{unit} < {want:g}{unit} ({100 * (1 - got / want):.0f} % short)"
 
 
+def _vmas_row(target: str, row: dict[str, Any]) -> str:
+    """A summary row of ours against VMAS (target 6x)."""
+    return (f"| {target} | {row['ours']}: {_f(row['ours_agent_steps'])} | {row['peer']}: "
+            f"{_f(row['peer_agent_steps'])} | {row['ratio']:.1f}x | "
+            f"{row.get('cpu_ratio', float('nan')):.1f}x | "
+            f"{_verdict(row['ratio'] >= 6.0, row['ratio'], 6.0)} |")
+
+
 def write_report(r: dict[str, Any], path: Path) -> None:
     L: list[str] = []
     add = L.append
@@ -91,21 +99,14 @@ def write_report(r: dict[str, Any], path: Path) -> None:
             peer_best = max(paired, key=lambda row: row["peer_agent_steps"])["peer"]
             row = max((row for row in paired if row["peer"] == peer_best),
                       key=lambda row: row["ours_agent_steps"])
-            add(f"| {TARGETS['vector'][0]}: >= 6x (our faster vs VMAS's faster configuration)"
-                f" | {row['ours']}: {_f(row['ours_agent_steps'])} | {row['peer']}: "
-                f"{_f(row['peer_agent_steps'])} | {row['ratio']:.1f}x | "
-                f"{row.get('cpu_ratio', float('nan')):.1f}x | "
-                f"{_verdict(row['ratio'] >= 6.0, row['ratio'], 6.0)} |")
+            add(_vmas_row(f"{TARGETS['vector'][0]}: >= 6x (our faster vs VMAS's faster "
+                          "configuration)", row))
             # and per core: our serial kernel against VMAS on one torch thread
             one = [row for row in paired if "serial" in row["ours"]
                    and "threads 1" in row["peer"]]
             if one:
-                row = one[0]
-                add(f"| the same, one core each (ours serial, VMAS 1 torch thread): 6x for "
-                    f"reference | {row['ours']}: {_f(row['ours_agent_steps'])} | "
-                    f"{row['peer']}: {_f(row['peer_agent_steps'])} | {row['ratio']:.1f}x | "
-                    f"{row.get('cpu_ratio', float('nan')):.1f}x | "
-                    f"{_verdict(row['ratio'] >= 6.0, row['ratio'], 6.0)} |")
+                add(_vmas_row("the same, one core each (ours serial, VMAS 1 torch thread): "
+                              "6x for reference", one[0]))
     ppo = r.get("ppo")
     if ppo and "env_share" in ppo:
         share = ppo["env_share"]
