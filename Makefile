@@ -7,10 +7,11 @@ PY     := $(VENV)/bin/python
 OUT    ?= out
 
 # Benchmark (docs/benchmark.md) and robustness sweep (docs/robustness.md) settings.
-BENCH_POLICIES  ?= smc,asmc,smc-bl,asmc-bl,pid
+# `scripted` = every scripted policy (baselines.POLICY_NAMES, the one list).
+BENCH_POLICIES  ?= scripted
 BENCH_SCENARIOS ?= paper,paper_uncertain,paper_faults,chain5_faults
 BENCH_EPISODES  ?= 10
-ROB_POLICIES    ?= smc,asmc,smc-bl,asmc-bl,pid
+ROB_POLICIES    ?= $(BENCH_POLICIES)
 ROB_SCENARIOS   ?= paper
 ROB_EPISODES    ?= 10
 PPO_MODEL       ?= baselines/models/ppo_paper
@@ -81,10 +82,14 @@ test-slow: $(VENV)/.installed
 	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra; its tests will skip"
 	$(PY) -m pytest -q -m slow
 
-lint: $(VENV)/.installed
-	$(PY) -m pip install -q ruff mypy
-	$(VENV)/bin/ruff check auv_coord_env baselines tests
-	$(VENV)/bin/mypy auv_coord_env --ignore-missing-imports
+# The lint gate: the pinned tools of the `lint` extra, the rules of pyproject.toml.
+$(VENV)/.installed-lint: $(VENV)/.installed
+	$(PY) -m pip install -q -e ".[lint]"
+	touch $@
+
+lint: $(VENV)/.installed-lint
+	$(VENV)/bin/ruff check auv_coord_env baselines tests benchmarks
+	$(VENV)/bin/mypy
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -1,20 +1,23 @@
 """auv-coord-env: coordinated depth control of AUV fleets (Wang & Zhang 2018).
 
-The core (``dynamics``, ``graph``, ``comms``, ``control``, ``sim``, ``metrics``) is plain
-numpy.  ``parallel_env`` / ``env`` build the PettingZoo environments, and importing this
-package registers the Gymnasium ids ``auv_coord_env/DepthControl-v0`` and
-``auv_coord_env/FleetDepthControl-v0`` when gymnasium is installed.
+The core (``dynamics``, ``graph``, ``comms``, ``control``, ``faults``, ``sim``,
+``metrics``) is plain numpy, and importing it loads neither gymnasium, pettingzoo, torch
+nor numba.  ``parallel_env`` / ``env`` build the PettingZoo environments; the Gymnasium
+ids ``auv_coord_env/DepthControl-v0`` and ``auv_coord_env/FleetDepthControl-v0`` are
+registered as soon as both this package and gymnasium are imported
+(:mod:`.registration`).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from .registration import register_envs as _register_envs
+from .registration import register_envs, register_on_gymnasium_import
 
 __version__ = "0.1.0"
+__all__ = ["__version__", "env", "parallel_env", "register_envs"]
 
-_register_envs()  # no-op when gymnasium is not installed
+register_on_gymnasium_import()
 
 
 def _pettingzoo_envs():

@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
-    from .scenario import CONTROLLERS  # plain python: no gymnasium
+    from baselines import POLICY_NAMES  # the policy registry (plain numpy)
 
     sim = sub.add_parser(
         "simulate",
@@ -59,7 +59,7 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
     )
     sim.add_argument("--scenario", required=True, metavar="FILE",
                      help="scenario file, or a shipped scenario's name (e.g. chain5_faults)")
-    sim.add_argument("--controller", required=True, choices=list(CONTROLLERS),
+    sim.add_argument("--controller", required=True, choices=list(POLICY_NAMES),
                      help="scripted policy")
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--seed", type=_nonnegative_int, default=None,
@@ -70,7 +70,7 @@ def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from .scenario import simulate_scenario
+    from .experiments.simulate import simulate_scenario
 
     simulate_scenario(args.scenario, args.controller, args.out, seed=args.seed,
                       duration=args.duration, quiet=args.quiet)
@@ -181,17 +181,34 @@ def _float_list(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+def _depth_range(text: str) -> tuple[float, float] | None:
+    if text.strip() == "scenario":
+        return None
+    values = _float_list(text)
+    if len(values) != 2 or not 0.0 <= values[0] < values[1]:
+        raise argparse.ArgumentTypeError(
+            f"expected LOW,HIGH in m with 0 <= LOW < HIGH, or 'scenario'; got {text!r}")
+    return values[0], values[1]
+
+
 def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--policies", default="smc,asmc,smc-bl,asmc-bl,pid",
+    common.add_argument("--policies", default="scripted",
                         help="comma-separated: smc, asmc (paper gains, sgn), smc-bl, asmc-bl "
-                        "(boundary layer phi = k dt), pid, ppo:PATH, sac:PATH (a trained run "
-                        "directory or model zip) (default: the five scripted ones)")
+                        "(boundary layer phi = k dt), pid, 'scripted' (all of these), "
+                        "ppo:PATH, sac:PATH (a trained run directory or model zip) "
+                        "(default: scripted)")
     common.add_argument("--scenarios", default="paper",
-                        help="comma-separated: paper (initial depths in [5, 15] m), paper_fixed "
-                        "(10/12/8 m), paper_uncertain, paper_faults (paper with the faults of "
-                        "chain5_faults.yaml), an env preset (chain5, single), a shipped "
-                        "scenario name or a scenario file (default paper)")
+                        help="comma-separated shipped scenario names (configs/scenarios/: "
+                        "paper, paper_uncertain, paper_faults, chain5, chain5_faults, "
+                        "random_tree10_faults, cycles20_faults, ...) or scenario files "
+                        "(default paper)")
+    common.add_argument("--initial-depth-range", type=_depth_range, default=(5.0, 15.0),
+                        metavar="LOW,HIGH|scenario",
+                        help="every episode draws each vehicle's initial depth uniformly "
+                        "from [LOW, HIGH] m, from its seed; 'scenario' keeps each "
+                        "scenario's own initial condition (e.g. the paper's 10/12/8 m) "
+                        "(default 5,15)")
     common.add_argument("--episodes", type=_positive_int, default=10, metavar="K",
                         help="episodes per scenario (and condition) (default 10)")
     common.add_argument("--seed", type=_nonnegative_int, default=0, metavar="S",
@@ -252,8 +269,9 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
         if args.command == "benchmark":
             result = run_benchmark(
                 args.policies, args.scenarios, args.episodes, args.seed, args.out,
-                duration=args.duration, batch=not args.no_batch,
-                plot_episodes=args.plot_episodes, progress=log, command=command,
+                duration=args.duration, initial_depth_range=args.initial_depth_range,
+                batch=not args.no_batch, plot_episodes=args.plot_episodes, progress=log,
+                command=command,
             )
             text = format_summary(result)
         else:
@@ -261,7 +279,8 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
 
             result = rb.run_robustness(
                 args.policies, args.scenarios, args.episodes, args.seed, args.out,
-                duration=args.duration, batch=not args.no_batch, progress=log, command=command,
+                duration=args.duration, initial_depth_range=args.initial_depth_range,
+                batch=not args.no_batch, progress=log, command=command,
                 loss_levels=rb.LOSS_LEVELS if args.loss is None else args.loss,
                 delay_levels_s=rb.DELAY_LEVELS_S if args.delay is None else args.delay,
                 availability=rb.LINK_AVAILABILITY if args.availability is None

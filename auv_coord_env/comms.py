@@ -115,7 +115,6 @@ class SlotTable:
         """
         src = np.where(self.source < 0, 0, self.source)
         valid = np.broadcast_to(self.source >= 0, depth.shape[:-1] + self.source.shape)
-        mask = valid.astype(float)
         b = depth.shape[:-1]
         zd = np.broadcast_to(np.asarray(desired_depth, dtype=float)[..., None], depth.shape)
         zd_rate = np.broadcast_to(
@@ -130,9 +129,11 @@ class SlotTable:
             weight=np.broadcast_to(self.weight, b + self.weight.shape).copy(),
             valid=valid.copy(),
             age=np.zeros(b + self.source.shape),
-            depth=depth[..., src] * mask,
-            depth_rate=depth_rate[..., src] * mask,
-            pitch=pitch[..., src] * mask,
-            pitch_rate=pitch_rate[..., src] * mask,
-            message=message[..., src, :] * mask[..., None],
+            # padding slots hold exactly +0.0 (a product with a 0 mask would keep the
+            # sign bit of vehicle 0's value: nothing of a vehicle not heard may leak)
+            depth=np.where(valid, depth[..., src], 0.0),
+            depth_rate=np.where(valid, depth_rate[..., src], 0.0),
+            pitch=np.where(valid, pitch[..., src], 0.0),
+            pitch_rate=np.where(valid, pitch_rate[..., src], 0.0),
+            message=np.where(valid[..., None], message[..., src, :], 0.0),
         )

@@ -33,18 +33,24 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .validation import check_keys, finite
+
 __all__ = [
+    "GRAPH_DICT_KEYS",
     "PRESET_NAMES",
     "CommGraph",
     "EdgeList",
+    "adjacency_from_spec",
     "chain",
     "complete",
+    "edge_list",
     "figure1",
     "from_follower_adjacency",
     "leader_ring",
     "make_graph",
     "random_spanning_tree",
     "star",
+    "validate_adjacency",
 ]
 
 # Above this many vehicles ``neighbour_average`` uses the O(edges) edge-list
@@ -110,7 +116,7 @@ class CommGraph:
     adjacency: np.ndarray
 
     def __post_init__(self) -> None:
-        adj = _validate_adjacency(self.adjacency)
+        adj = validate_adjacency(self.adjacency)
         # frozen dataclass: bypass __setattr__ once to store the validated copy
         object.__setattr__(self, "adjacency", adj)
         _check_reachable(adj)
@@ -307,8 +313,12 @@ class CommGraph:
 
 
 # ---------------------------------------------------------------- validation
-def _validate_adjacency(adjacency: ArrayLike) -> np.ndarray:
-    """Return a validated read-only float64 copy of ``adjacency`` (no reachability check)."""
+def validate_adjacency(adjacency: ArrayLike) -> np.ndarray:
+    """Return a validated read-only float64 copy of ``adjacency`` (no reachability check).
+
+    ``ValueError`` (naming the problem) for anything but a square ``(n+1, n+1)`` array of
+    finite entries >= 0 with a zero diagonal and a zero row 0.
+    """
     if np.iscomplexobj(adjacency):
         raise ValueError("adjacency: entries must be real, finite and >= 0, got complex values")
     try:
@@ -734,3 +744,48 @@ def make_graph(
             f"adjacency: expected shape (n+1, n+1) = ({n + 1}, {n + 1}) for n={n}, got {shape}"
         )
     return spec if isinstance(spec, CommGraph) else CommGraph(np.asarray(spec))
+
+
+# ------------------------------------------------------------- spec parsing
+#: Keys of a graph dict (:func:`adjacency_from_spec`).
+GRAPH_DICT_KEYS: tuple[str, ...] = ("preset", "seed", "extra_edges", "leader_links", "edges")
+
+
+def edge_list(name: str, edges: object, n: int) -> list[tuple[int, int, float]]:
+    """``[[i, j], ...]`` or ``[[i, j, weight], ...]`` (vehicle i hears node j, 0 = v0) as
+    ``(i, j, weight)`` triples, checked against ``n`` vehicles; errors name ``name[k]``."""
+    if isinstance(edges, (str, bytes)) or not isinstance(edges, (list, tuple)):
+        raise TypeError(f"{name}: expected a list of [i, j] (vehicle i hears node j), got {edges!r}")
+    out = []
+    for k, e in enumerate(edges):
+        ok = isinstance(e, (list, tuple)) and len(e) in (2, 3) and all(
+            isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in e[:2])
+        if not ok or not (1 <= e[0] <= n and 0 <= e[1] <= n and e[0] != e[1]):
+            raise ValueError(
+                f"{name}[{k}]: expected [i, j] or [i, j, weight] with vehicle i in [1, {n}] "
+                f"hearing node j in [0, {n}] (0 = v0), j != i; got {e!r}"
+            )
+        w = finite(f"{name}[{k}] weight", e[2], low=0.0) if len(e) == 3 else 1.0
+        out.append((int(e[0]), int(e[1]), w))
+    return out
+
+
+def adjacency_from_spec(name: str, spec: object, n: int) -> np.ndarray:
+    """The adjacency A* of a graph dict: ``{preset: ..., seed, extra_edges, leader_links}``
+    (:func:`make_graph`) or ``{edges: [[i, j], ...]}`` for ``n`` vehicles; errors name
+    ``name``."""
+    d = check_keys(name, spec, GRAPH_DICT_KEYS)
+    if "edges" in d:
+        if len(d) != 1:
+            raise TypeError(f"{name}: 'edges' takes no other key, got {sorted(d)}")
+        adj = np.zeros((n + 1, n + 1))
+        for i, j, w in edge_list(f"{name}.edges", d["edges"], n):
+            adj[i, j] = w
+        return adj
+    if "preset" not in d:
+        raise TypeError(f"{name}: a graph dict needs 'preset' or 'edges', got {dict(d)!r}")
+    opts = {k: d[k] for k in ("extra_edges", "leader_links") if k in d}
+    try:
+        return make_graph(d["preset"], n, rng=d.get("seed"), **opts).adjacency
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"{name}: {exc}") from None

@@ -671,3 +671,48 @@ def rollout_metrics(
         "overshoot_m": overshoot(z, z_d),
         "pitch_sync_rms_deg": math.degrees(pitch_sync_rms(theta)),
     }
+
+
+def episode_metrics(
+    t,
+    z,
+    z_d,
+    theta,
+    delta,
+    s=None,
+    *,
+    terminated: bool,
+    steps: int,
+    settle_band: float = 0.2,
+    surface_band: float = 0.02,
+    delta_max: float | None = None,
+) -> dict:
+    """The metrics of one flown episode: :func:`rollout_metrics` plus its outcome.
+
+    The one aggregator of every experiment (benchmark, robustness, reproduction, RL
+    evaluation, PID tuning).  ``terminated``: the episode ended early (a safety limit);
+    it is then measured over its flown part and is never settled nor a success;
+    ``steps``: control steps flown.  Added keys: ``terminated``, ``settled`` and
+    ``success`` (0/1: not terminated and the final worst depth error within
+    ``settle_band``), ``steps``, ``duration_s``.  With fewer than two finite samples
+    (diverged at once) every :func:`rollout_metrics` key is None.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.shape[0] < 2:
+        keys = ("final_depth_error_m", "depth_settling_time_s", "surface_convergence_time_s",
+                "final_pitch_deg", "max_abs_rudder_deg", "rudder_sign_changes",
+                "rudder_total_variation_deg", "rudder_effort_rad2_s", "depth_iae_m_s",
+                "overshoot_m", "pitch_sync_rms_deg")
+        m: dict = dict.fromkeys(keys)
+    else:
+        m = rollout_metrics(t, z, z_d, theta, delta, s, settle_band=settle_band,
+                            surface_band=surface_band, delta_max=delta_max)
+    if terminated:
+        m["depth_settling_time_s"] = None
+    final = m["final_depth_error_m"]
+    m["terminated"] = int(bool(terminated))
+    m["settled"] = int(m["depth_settling_time_s"] is not None)
+    m["success"] = int(not terminated and final is not None and final <= settle_band)
+    m["steps"] = int(steps)
+    m["duration_s"] = float(steps) * float(t[1] - t[0]) if t.shape[0] > 1 else 0.0
+    return m

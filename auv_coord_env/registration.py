@@ -1,22 +1,33 @@
-"""Gymnasium registration of the environments (called on ``import auv_coord_env``).
+"""Gymnasium registration of the environments.
 
-A no-op when gymnasium is not installed, so the core package works without it.
-Entry points are strings: nothing of the envs is imported until ``make``.
+:func:`register_envs` registers every id of :data:`ENV_IDS` with entry-point strings
+(nothing of the envs is imported until ``gymnasium.make``) and needs nothing of the
+package but this module.  ``import auv_coord_env`` calls it at once when gymnasium is
+already imported, and otherwise right after gymnasium's own import finishes (a one-shot
+import hook), so that ``import auv_coord_env.dynamics`` stays light (no gymnasium) and
+``gymnasium.make("auv_coord_env/...")`` works in either import order.
 """
 
 from __future__ import annotations
 
-__all__ = ["ENV_IDS", "register_envs"]
+import importlib.abc
+import importlib.machinery
+import importlib.util
+import sys
+from types import ModuleType
 
-#: id -> (entry point, vector entry point or None, preset that sets the default length)
-_SPECS: dict[str, tuple[str, str | None, str]] = {
-    "auv_coord_env/DepthControl-v0": (
-        "auv_coord_env.envs.gym_envs:DepthControlEnv", None, "single",
-    ),
+__all__ = ["ENV_IDS", "MAX_EPISODE_STEPS", "register_envs", "register_on_gymnasium_import"]
+
+#: ``max_episode_steps`` of every id: the presets' 300 s / 0.05 s (a test checks this
+#: against the presets' configs).
+MAX_EPISODE_STEPS = 6000
+
+#: id -> (entry point, vector entry point or None)
+_SPECS: dict[str, tuple[str, str | None]] = {
+    "auv_coord_env/DepthControl-v0": ("auv_coord_env.envs.gym_envs:DepthControlEnv", None),
     "auv_coord_env/FleetDepthControl-v0": (
         "auv_coord_env.envs.gym_envs:FleetDepthControlEnv",
         "auv_coord_env.envs.vector_env:FleetVectorEnv",
-        "paper",
     ),
 }
 
@@ -25,24 +36,49 @@ ENV_IDS: tuple[str, ...] = tuple(_SPECS)
 
 
 def register_envs() -> None:
-    """Register every id in :data:`ENV_IDS` (idempotent; no-op without gymnasium).
+    """Register every id in :data:`ENV_IDS` (idempotent; a no-op without gymnasium).
 
-    ``max_episode_steps`` is the default episode length of the env's preset
-    (300 s / 0.05 s = 6000 steps).  The envs also truncate at their own
-    ``episode_steps``, so the shorter of the two ends an episode.
+    The envs also truncate at their own ``episode_steps``, so the shorter of that and
+    ``max_episode_steps`` ends an episode.
     """
     try:
         import gymnasium
     except ImportError:
         return
-    from .envs.config import EnvConfig
-
-    for env_id, (entry, vector_entry, preset) in _SPECS.items():
+    for env_id, (entry, vector_entry) in _SPECS.items():
         if env_id in gymnasium.registry:
             continue
-        gymnasium.register(
-            id=env_id,
-            entry_point=entry,
-            vector_entry_point=vector_entry,
-            max_episode_steps=EnvConfig.from_kwargs(preset=preset).n_steps,
-        )
+        gymnasium.register(id=env_id, entry_point=entry, vector_entry_point=vector_entry,
+                           max_episode_steps=MAX_EPISODE_STEPS)
+
+
+class _AfterGymnasium(importlib.abc.MetaPathFinder):
+    """One-shot import hook: calls :func:`register_envs` once gymnasium is imported."""
+
+    def find_spec(self, name: str, path: object = None, target: object = None
+                  ) -> importlib.machinery.ModuleSpec | None:
+        if name != "gymnasium":
+            return None
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)  # the real finders, without this one
+        loader = None if spec is None else spec.loader
+        if loader is None or not hasattr(loader, "exec_module"):
+            return spec
+        run = loader.exec_module
+
+        def exec_module(module: ModuleType) -> None:
+            run(module)
+            register_envs()
+
+        loader.exec_module = exec_module  # type: ignore[method-assign]
+        return spec
+
+
+def register_on_gymnasium_import() -> None:
+    """Register now if gymnasium is imported, else as soon as it is (see the module
+    docstring); what ``import auv_coord_env`` does."""
+    if "gymnasium" in sys.modules:
+        register_envs()
+    elif not any(isinstance(f, _AfterGymnasium) for f in sys.meta_path):
+        sys.meta_path.insert(0, _AfterGymnasium())

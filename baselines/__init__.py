@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from auv_coord_env.envs.core import ObservationLayout
+from auv_coord_env.envs.task import ObservationLayout
 
 from .pid import PIDPolicy
 from .scripted import ASMCPolicy, ScriptedPolicy, SMCPolicy, env_knowledge

@@ -19,10 +19,11 @@ import numpy as np
 
 from auv_coord_env import metrics
 from auv_coord_env.control.pid import PIDController, PIDGains
-from auv_coord_env.dynamics.plant import Z
 from auv_coord_env.dynamics.vehicle import PitchModel, Vehicle
 from auv_coord_env.envs.config import EnvConfig
-from auv_coord_env.envs.core import FleetCore, ObservationLayout
+from auv_coord_env.envs.core import FleetCore
+from auv_coord_env.envs.task import ObservationLayout
+from auv_coord_env.experiments.rollout import PerWorld, rollout
 
 from .scripted import ScriptedPolicy
 
@@ -113,8 +114,7 @@ def evaluate_pid(
     cands = list(candidates)
     if not cands or not all(isinstance(c, PIDGains) for c in cands):
         raise TypeError("candidates: expected a non-empty sequence of PIDGains")
-    b = len(cands)
-    core = FleetCore(cfg, n_worlds=b)
+    core = FleetCore(cfg, n_worlds=len(cands))
     nominal = model if model is not None else cfg.vehicles[0]
     limit = min(v.rudder_limit for v in cfg.vehicles)
     policies = [
@@ -122,36 +122,25 @@ def evaluate_pid(
                   pid=g)
         for g in cands
     ]
-    steps = cfg.n_steps
-    z = np.zeros((steps + 1, b, core.n_vehicles))
-    zd = np.zeros((steps + 1, b))
-    max_cmd = np.zeros(b)
-    terminated = np.zeros(b, dtype=bool)
-    snap = core.reset(None)
-    actions = np.zeros((b, core.n_vehicles, core.action_dim))
-    for k in range(steps + 1):
-        z[k] = core.x[..., Z]
-        zd[k] = snap.desired_depth
-        if k == steps:
-            break
-        for w, policy in enumerate(policies):
-            actions[w] = policy(snap.obs[w:w + 1])[0]
-            cmd = np.abs(policy.last_batch_terms.rudder).max()
-            max_cmd[w] = max(max_cmd[w], cmd)
-        snap = core.step(actions)
-        terminated |= snap.terminated
-    t = np.arange(steps + 1) * cfg.control_dt
+
+    def commands() -> dict[str, np.ndarray]:  # the commanded rudder before the actuator
+        return {"command": np.concatenate([p.last_batch_terms.rudder for p in policies])}  # type: ignore[union-attr]
+
+    ro = rollout(core, PerWorld(policies), None, extras=commands)
     rows = []
-    for w in range(b):
-        err = z[:, w] - zd[:, w, None]
-        finite = bool(np.isfinite(err).all())
+    for w in range(len(cands)):
+        ep = ro.episode(w)
+        finite = ep.t.shape[0] == ep.steps + 1  # not cut short by a non-finite state
+        m = metrics.episode_metrics(ep.t, ep.depth, ep.desired_depth, ep.pitch, ep.rudder,
+                                    terminated=ep.termination_reason is not None,
+                                    steps=ep.steps, settle_band=0.2, delta_max=limit)
         rows.append({
-            "depth_iae_m_s": metrics.iae(t, err) if finite else math.inf,
-            "overshoot_m": metrics.overshoot(z[:, w], zd[:, w]) if finite else math.inf,
-            "max_command_deg": math.degrees(max_cmd[w]),
-            "final_depth_error_m": float(np.abs(err[-1]).max()) if finite else math.inf,
-            "depth_settling_time_s": metrics.settling_time(t, err, 0.2) if finite else None,
-            "terminated": bool(terminated[w]),
+            "depth_iae_m_s": m["depth_iae_m_s"] if finite else math.inf,
+            "overshoot_m": m["overshoot_m"] if finite else math.inf,
+            "max_command_deg": math.degrees(np.abs(ro.extras["command"][:, w]).max()),
+            "final_depth_error_m": m["final_depth_error_m"] if finite else math.inf,
+            "depth_settling_time_s": m["depth_settling_time_s"] if finite else None,
+            "terminated": bool(m["terminated"]),
         })
     return rows
 

@@ -46,7 +46,7 @@ from auv_coord_env.control.smc import (
     SMCGains,
 )
 from auv_coord_env.dynamics.vehicle import PitchModel, Vehicle
-from auv_coord_env.envs.core import ObservationLayout
+from auv_coord_env.envs.task import ObservationLayout
 
 __all__ = ["ASMCPolicy", "SMCPolicy", "ScriptedPolicy", "env_knowledge"]
 

@@ -225,8 +225,8 @@ def ours_vector(n_worlds: int, seed: int, parallel: bool | None, label: str) -> 
     from auv_coord_env.envs.vector_env import FleetVectorEnv
 
     env = FleetVectorEnv(num_envs=n_worlds)
-    if parallel is not None and getattr(env.core, "_fused", None) is not None:
-        env.core._fused.parallel = parallel
+    if parallel is not None and env.core.fused is not None:
+        env.core.fused.parallel = parallel
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     pool = rng.uniform(-1.0, 1.0, (16, n_worlds, env.core.n_vehicles))
@@ -533,7 +533,7 @@ def section_ppo(args) -> dict:
 _COMPILE_SNIPPET = r"""
 import json, time
 t0 = time.perf_counter()
-from auv_coord_env.envs import fast_step
+from auv_coord_env.envs import fused
 from auv_coord_env.envs.pettingzoo_env import parallel_env
 t_import = time.perf_counter() - t0
 env = parallel_env(preset="paper")
@@ -641,7 +641,8 @@ def step_phases(env, actions: dict) -> dict[str, float]:
     """Seconds per call of the parts of one ``parallel_env.step`` (medians, each timed
     on its own from the same state): the core's step and its parts, and the infos."""
     from auv_coord_env.dynamics.integrate import step as plant_step
-    from auv_coord_env.envs.core import agent_infos
+    from auv_coord_env.envs.infos import agent_infos
+    from auv_coord_env.envs.task import termination_codes, write_rewards
 
     core = env.core
     env.reset(seed=0)
@@ -655,8 +656,8 @@ def step_phases(env, actions: dict) -> dict[str, float]:
     out = {"core.step (all of it)": _time_calls(core_step)}
     core.reset(env.np_random)
     res = core.step(buf)
-    if core._fused is not None:
-        f = core._fused
+    if core.fused is not None:
+        f = core.fused
         # on copies of the state (the kernel advances it in place), reset to the same
         # state before every call: the copies cost ~0.3 us of the figure
         x0, r0, m0, s0 = core.x.copy(), core.rudder.copy(), core.message.copy(), core.steps
@@ -673,12 +674,15 @@ def step_phases(env, actions: dict) -> dict[str, float]:
         out["plant: actuator + RK4 (integrate.step)"] = _time_calls(
             lambda: plant_step(core.x, core.rudder, command, core.plant, core.dt,
                                core.substeps))
-        out["delivery + observation + coordinated errors (_snapshot)"] = \
-            _time_calls(core._snapshot)
-        out["termination (_termination_reason)"] = _time_calls(core._termination_reason)
-        snap = core._snapshot()
-        term = core._termination_reason() != 0
-        out["reward (_reward)"] = _time_calls(lambda: core._reward(snap, term))
+        out["delivery + observation + coordinated errors (snapshot)"] = \
+            _time_calls(core.snapshot)
+        out["termination (task.termination_codes)"] = _time_calls(
+            lambda: termination_codes(core.x, core.task))
+        snap = core.snapshot()
+        term = termination_codes(core.x, core.task) != 0
+        ratio = core.rudder / core.rudder_limit
+        out["reward (task.write_rewards)"] = _time_calls(
+            lambda: write_rewards(snap.table, core.task, ratio, term))
     out["per-agent infos (agent_infos)"] = _time_calls(lambda: agent_infos(res))
     return out
 

@@ -305,11 +305,10 @@ def test_make_policy():
 
 
 def test_policy_names_are_one_list_and_bl_is_the_boundary_layer():
-    from auv_coord_env.experiments.benchmark import SCRIPTED_POLICIES
-    from auv_coord_env.scenario import CONTROLLERS
+    from auv_coord_env.experiments.benchmark import scripted_policies
     from baselines import POLICY_NAMES, make_policy
 
-    assert POLICY_NAMES == CONTROLLERS == SCRIPTED_POLICIES
+    assert POLICY_NAMES == scripted_policies()
     import auv_coord_env
 
     env = auv_coord_env.parallel_env(preset="paper")

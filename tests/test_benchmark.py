@@ -91,8 +91,9 @@ def test_batched_and_one_world_runs_agree():
         np.testing.assert_allclose(x.rudder, y.rudder, rtol=0, atol=1e-12)
 
 
-def test_paper_fixed_uses_the_paper_depths():
-    (log,) = bm.run_episodes("pid", bm.resolve_scenario("paper_fixed").with_duration(1.0), 1)
+def test_scenario_depths_keep_the_paper_depths():
+    sc = bm.resolve_scenario("paper", initial_depth_range=None)
+    (log,) = bm.run_episodes("pid", sc.with_duration(1.0), 1)
     np.testing.assert_array_equal(log.initial_depths, [10.0, 12.0, 8.0])
     sc = bm.resolve_scenario("paper_uncertain")
     assert sc.model is not None and sc.config.vehicles[0] != sc.model
@@ -150,10 +151,11 @@ def test_summary_md_shows_rates_with_wilson_bounds(run):
 def _log(depth, rudder, reason=None, dt=1.0):
     depth = np.asarray(depth, dtype=float)
     t = np.arange(depth.shape[0]) * dt
-    return bm.EpisodeLog(t=t, depth=depth, pitch=np.zeros_like(depth),
-                         rudder=np.asarray(rudder, dtype=float),
-                         desired_depth=np.full(t.shape, 20.0), termination_reason=reason,
-                         seed=0, initial_depths=depth[0], steps=depth.shape[0] - 1)
+    zeros = np.zeros_like(depth)
+    return bm.Episode(t=t, depth=depth, pitch=zeros, rudder=np.asarray(rudder, dtype=float),
+                      command=zeros, z_tilde=zeros, pitch_error=zeros,
+                      desired_depth=np.full(t.shape, 20.0), termination_reason=reason,
+                      seed=0, initial_depths=depth[0], steps=depth.shape[0] - 1)
 
 
 def test_metrics_and_aggregation_on_synthetic_trajectories():

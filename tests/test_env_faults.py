@@ -7,8 +7,10 @@ import pytest
 
 from auv_coord_env.dynamics import PAPER_AUV
 from auv_coord_env.dynamics.plant import Z
-from auv_coord_env.envs.config import EnvConfig, Topology
+from auv_coord_env.envs.config import EnvConfig
+from auv_coord_env.faults.topology import Topology
 from auv_coord_env.envs.core import FleetCore
+from auv_coord_env.envs.task import TERMINATION_REASONS
 from auv_coord_env.envs.pettingzoo_env import parallel_env
 from auv_coord_env.faults.disturbances import Disturbances
 from auv_coord_env.faults.mismatch import ModelMismatch
@@ -387,7 +389,7 @@ def test_scripted_controllers_run_under_each_fault_without_nan(faults, controlle
         action = policy(snap.obs)
         assert np.isfinite(action).all()
         snap = core.step(action)
-        assert not snap.terminated.any(), core.reason_name(snap.reason.max())
+        assert not snap.terminated.any(), TERMINATION_REASONS[snap.reason.max()]
         assert np.isfinite(snap.obs).all() and np.isfinite(core.x).all()
 
 

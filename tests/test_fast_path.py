@@ -1,4 +1,4 @@
-"""The fused numba step (``auv_coord_env.envs.fast_step``) against the numpy path.
+"""The fused numba step (``auv_coord_env.envs.fused``) against the numpy path.
 
 ``FleetCore`` takes the fused path for fault-free configs when numba is installed
 (``backend="auto"``); the numpy path is the reference.  Both must give the same
@@ -16,7 +16,7 @@ import pickle
 import numpy as np
 import pytest
 
-from auv_coord_env.envs import fast_step
+from auv_coord_env.envs import fused as fast_step
 from auv_coord_env.envs.config import EnvConfig
 from auv_coord_env.envs.core import FleetCore
 from auv_coord_env.envs.pettingzoo_env import parallel_env
@@ -210,8 +210,8 @@ def test_prange_kernel_matches_numpy_and_checks_before_changing():
     cfg = EnvConfig.from_kwargs(preset="chain5", initial_depth_range=[1.0, 30.0],
                                 max_pitch=0.3, episode_steps=40)
     fast = FleetCore(cfg, n_worlds=6, backend="numba")
-    fast._fused.parallel = True
-    assert fast._fused._kernel is fast_step._fused_parallel
+    fast.fused.parallel = True
+    assert fast.fused.kernel_name == "parallel"
     ref = FleetCore(cfg, n_worlds=6, backend="numpy")
     rng = np.random.default_rng(11)
     s1, s2 = fast.reset(np.random.default_rng(3)), ref.reset(np.random.default_rng(3))
@@ -343,10 +343,12 @@ def test_state_buffers_advance_in_place_on_both_paths(backend):
 
 
 @needs_numba
-def test_fused_step_result_has_every_field():
+def test_fused_step_result_equals_numpy_in_every_quantity():
+    """Both backends return one StepResult type; every named quantity is a view of its
+    packed arrays and equals the numpy path's; it pickles and ``dataclasses.replace``s."""
     import dataclasses
 
-    from auv_coord_env.envs.core import StepResult
+    from auv_coord_env.envs.results import StepResult
 
     core = FleetCore(EnvConfig.from_kwargs(preset="paper"), n_worlds=2, backend="numba")
     core.reset(None)
@@ -354,21 +356,23 @@ def test_fused_step_result_has_every_field():
     ref = FleetCore(EnvConfig.from_kwargs(preset="paper"), n_worlds=2, backend="numpy")
     ref.reset(None)
     want = ref.step(np.zeros((2, 3, ref.action_dim)))
-    assert isinstance(res, StepResult)
-    for f in dataclasses.fields(StepResult):  # every field, made on access or not
+    assert type(res) is StepResult and type(want) is StepResult
+    for f in dataclasses.fields(StepResult):
         got, exp = getattr(res, f.name), getattr(want, f.name)
-        if f.name == "terms":
-            assert list(got) == list(exp)
-            for k in got:
-                _close(got[k], exp[k], k)
-        elif f.name == "table":
-            assert got is not None and np.shares_memory(res.reward, got)
-        elif exp is None:
+        if exp is None:
             assert got is None, f.name
         else:
             assert got.shape == exp.shape and got.dtype == exp.dtype, f.name
             _close(got, exp, f.name)
-    assert repr(res).startswith("_FusedResult(")
+    views = {"reward": res.table, "individual": res.table, "z_tilde": res.table,
+             "pitch_error": res.table, "t": res.clock, "desired_depth": res.clock,
+             "terminated": res.done, "truncated": res.done}
+    for name, base in views.items():
+        assert np.shares_memory(getattr(res, name), base), name
+        _close(getattr(res, name), getattr(want, name), name)
+    assert list(res.terms) == list(want.terms)
+    for k in res.terms:
+        _close(res.terms[k], want.terms[k], k)
     clone = pickle.loads(pickle.dumps(res))
     _close(clone.pitch_error, res.pitch_error)
     fresh = core.step(np.zeros((2, 3, core.action_dim)))

@@ -17,7 +17,9 @@ from auv_coord_env.envs.config import EnvConfig
 from auv_coord_env.envs.pettingzoo_env import parallel_env
 from auv_coord_env.experiments.reproduce import FIGURES, reproduce
 from auv_coord_env.registration import register_envs
-from auv_coord_env.scenario import SCENARIO_DIR, list_scenarios, load_scenario, run_scenario
+from auv_coord_env.envs.config import load_scenario
+from auv_coord_env.experiments.simulate import run_scenario
+from auv_coord_env.files import list_scenarios, scenario_dir
 from baselines import make_policy
 
 pytestmark = pytest.mark.filterwarnings(
@@ -25,7 +27,7 @@ pytestmark = pytest.mark.filterwarnings(
 )
 
 register_envs()
-SHIPPED = sorted(SCENARIO_DIR.glob("*.yaml"))
+SHIPPED = sorted(scenario_dir().glob("*.yaml"))
 REQUIRED = {"paper", "chain5", "random_tree10", "cycles20", "chain5_faults",
             "random_tree10_faults", "cycles20_faults"}
 
@@ -187,15 +189,15 @@ def test_run_scenario_is_reproducible_and_logs_a_trajectory():
     t2, ep2 = run_scenario("chain5_faults", "smc", duration=2.0, seed=4)
     np.testing.assert_array_equal(t1.x, t2.x)
     assert ep1 == ep2 and ep1["steps"] == 40 and ep1["seed"] == 4
-    assert t1.x.shape == (41, 5, 6) and t1.surface.shape == (41, 5)
-    assert np.isfinite(t1.theta_d).all() and np.abs(t1.surface).max() > 0
+    assert t1.x.shape == (41, 5, 6) and t1.extras["surface"].shape == (41, 5)
+    assert np.isfinite(t1.extras["theta_d"]).all() and np.abs(t1.extras["surface"]).max() > 0
     assert len(ep1["disconnected_fraction"]) == 5
 
 
 # ------------------------------------------------------------- simulate
 def test_simulate_cli_writes_the_figures_and_metrics_of_reproduce(tmp_path, capsys):
     out = tmp_path / "sim"
-    paper = SCENARIO_DIR / "paper.yaml"
+    paper = scenario_dir() / "paper.yaml"
     assert main(["simulate", "--scenario", str(paper), "--controller", "smc", "--out", str(out),
                  "--duration", "2", "--seed", "1", "--quiet"]) == 0
     rep = reproduce(tmp_path / "rep", duration=1.0, quiet=True)

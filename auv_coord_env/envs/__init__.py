@@ -1,7 +1,8 @@
 """Environments: configuration, the batched core and the Gymnasium/PettingZoo shells.
 
-``config`` and ``core`` are pure numpy and imported eagerly; the shells
-(which need gymnasium / pettingzoo) are imported on first attribute access.
+``task`` (the observation, reward and termination, defined once), ``config``,
+``results`` and ``core`` are pure numpy and imported eagerly; the shells (which
+need gymnasium / pettingzoo) are imported on first attribute access.
 """
 
 from __future__ import annotations
@@ -9,8 +10,10 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
-from .config import PRESETS, REWARD_TERMS, EnvConfig, RewardWeights
-from .core import TERMINATION_REASONS, FleetCore, ObservationLayout, Snapshot, StepResult
+from .config import PRESETS, EnvConfig
+from .core import FleetCore
+from .results import StepResult
+from .task import REWARD_TERMS, TERMINATION_REASONS, ObservationLayout, RewardWeights, Termination
 
 __all__ = [
     "PRESETS",
@@ -25,8 +28,8 @@ __all__ = [
     "FleetVectorEnv",
     "ObservationLayout",
     "RewardWeights",
-    "Snapshot",
     "StepResult",
+    "Termination",
     "env",
     "parallel_env",
 ]

@@ -17,11 +17,13 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 
-from .config import REWARD_TERMS, EnvConfig
-from .core import TERMINATION_REASONS, FleetCore, Snapshot, StepResult, agent_infos
+from .config import EnvConfig
+from .core import FleetCore
+from .infos import agent_infos, fleet_info
+from .results import StepResult
 from .rendering import FleetRenderer, RendersWorld0
 
-__all__ = ["DepthControlEnv", "FleetDepthControlEnv", "fleet_info", "rudder_only_config"]
+__all__ = ["DepthControlEnv", "FleetDepthControlEnv", "rudder_only_config"]
 
 
 def rudder_only_config(owner: str, preset: str, config: EnvConfig | None,
@@ -47,10 +49,10 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
     """Shared shell: FleetCore with one world, rudder-only actions."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
-    _default_preset = "paper"
+    default_preset = "paper"
 
     def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
-        cfg = rudder_only_config(type(self).__name__, self._default_preset, config, kwargs)
+        cfg = rudder_only_config(type(self).__name__, self.default_preset, config, kwargs)
         self._check(cfg)
         self.config = cfg
         self.render_mode = cfg.render_mode
@@ -62,10 +64,10 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
         pass
 
     # hooks of the subclasses
-    def _obs(self, snap: Snapshot) -> np.ndarray:
+    def _obs(self, snap: StepResult) -> np.ndarray:
         raise NotImplementedError
 
-    def _info(self, snap: Snapshot) -> dict[str, Any]:
+    def _info(self, snap: StepResult) -> dict[str, Any]:
         raise NotImplementedError
 
     def _reward(self, res: StepResult) -> float:
@@ -158,7 +160,7 @@ class DepthControlEnv(_OneWorldEnv):
     * v0: initial version.
     """
 
-    _default_preset = "single"
+    default_preset = "single"
 
     def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
         super().__init__(config, **kwargs)
@@ -174,10 +176,10 @@ class DepthControlEnv(_OneWorldEnv):
                 f"or parallel_env(...)"
             )
 
-    def _obs(self, snap: Snapshot) -> np.ndarray:
+    def _obs(self, snap: StepResult) -> np.ndarray:
         return snap.obs[0, 0]
 
-    def _info(self, snap: Snapshot) -> dict[str, Any]:
+    def _info(self, snap: StepResult) -> dict[str, Any]:
         return agent_infos(snap)[0]
 
     def _reward(self, res: StepResult) -> float:
@@ -239,50 +241,11 @@ class FleetDepthControlEnv(_OneWorldEnv):
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
         self._obs_shape = (n * d,)
 
-    def _obs(self, snap: Snapshot) -> np.ndarray:
+    def _obs(self, snap: StepResult) -> np.ndarray:
         return snap.obs[0].reshape(self._obs_shape)
 
-    def _info(self, snap: Snapshot) -> dict[str, Any]:
+    def _info(self, snap: StepResult) -> dict[str, Any]:
         return fleet_info(snap, 0)
 
     def _reward(self, res: StepResult) -> float:
         return float(res.individual[0].mean())
-
-
-def fleet_info(snap: Snapshot, world: int | None = None) -> dict[str, Any]:
-    """Info of the centralised fleet envs (copies, never views of the core's arrays).
-
-    ``world`` an int: per-vehicle arrays of shape (N,), ``t`` a float and
-    ``termination_reason`` None or a name.  ``world=None`` (the vector env): the
-    same keys batched over worlds, (B, N) / (B,) arrays (``termination_reason``
-    an object array), each top-level key with its ``"_key"`` mask (all True),
-    as Gymnasium's vector envs do.  With communication faults also
-    ``disconnected`` and ``isolated`` (bool per vehicle), as the PettingZoo infos.
-    """
-    w = slice(None) if world is None else world
-    if isinstance(snap, StepResult):
-        terms = {k: snap.terms[k][w].copy() for k in REWARD_TERMS}
-        agent_rewards = snap.individual[w].copy()
-        codes = np.atleast_1d(snap.reason[w])
-    else:
-        terms = {k: np.zeros_like(snap.z_tilde[w]) for k in REWARD_TERMS}
-        agent_rewards = np.zeros_like(snap.z_tilde[w])
-        codes = np.zeros(np.atleast_1d(snap.t[w]).shape, dtype=np.int8)
-    reasons = np.empty(codes.shape, dtype=object)
-    reasons[:] = [TERMINATION_REASONS[int(c)] for c in codes]
-    info: dict[str, Any] = {
-        "t": float(snap.t[w]) if world is not None else snap.t.copy(),
-        "z_tilde": snap.z_tilde[w].copy(),
-        "pitch_error": snap.pitch_error[w].copy(),
-        "reward_terms": terms,
-        "agent_rewards": agent_rewards,
-        "termination_reason": reasons[0] if world is not None else reasons,
-    }
-    if snap.disconnected is not None:  # communication faults configured
-        info["disconnected"] = snap.disconnected[w].copy()
-        info["isolated"] = snap.isolated[w].copy()  # type: ignore[index]
-    if world is None:
-        n_worlds = snap.t.shape[0]
-        for key in list(info):
-            info[f"_{key}"] = np.ones(n_worlds, dtype=bool)
-    return info

@@ -15,7 +15,9 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
 from .config import EnvConfig
-from .core import FleetCore, NonFiniteActions, agent_infos
+from .core import FleetCore
+from .infos import agent_infos
+from .results import NonFiniteActions
 from .rendering import FleetRenderer, RendersWorld0
 
 __all__ = ["AUVCoordParallelEnv", "env", "parallel_env"]
@@ -60,7 +62,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
 
     ``Box(low, high, (9 + K (7 + M),), float64)`` per agent, K = the graph's
     largest number of follower in-neighbours.  Layout
-    (:class:`~auv_coord_env.envs.core.ObservationLayout`):
+    (:class:`~auv_coord_env.envs.task.ObservationLayout`):
 
     ===========  ===========================================  =======  ==========
     index        quantity                                     unit     bounds

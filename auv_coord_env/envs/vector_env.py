@@ -30,9 +30,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .config import REWARD_TERMS, EnvConfig
-from .core import TERMINATION_REASONS, FleetCore, StepResult
-from .gym_envs import FleetDepthControlEnv, fleet_info, rudder_only_config
+from .config import EnvConfig
+from .core import FleetCore
+from .infos import fleet_info
+from .gym_envs import FleetDepthControlEnv, rudder_only_config
 from .rendering import FleetRenderer
 
 __all__ = ["FleetVectorEnv"]
@@ -73,7 +74,7 @@ class FleetVectorEnv(VectorEnv):
         config: EnvConfig | None = None,
         **kwargs: Any,
     ) -> None:
-        cfg = rudder_only_config(type(self).__name__, FleetDepthControlEnv._default_preset,
+        cfg = rudder_only_config(type(self).__name__, FleetDepthControlEnv.default_preset,
                                  config, kwargs)
         if max_episode_steps is not None:
             if isinstance(max_episode_steps, bool) or not isinstance(
@@ -159,16 +160,16 @@ class FleetVectorEnv(VectorEnv):
             final_obs = np.full(B, None, dtype=object)
             for b in np.flatnonzero(done):  # only the worlds that just ended
                 final_obs[b] = obs[b].copy()
-            final_info = _step_info(res, copy=True)  # reset_into changes res next
+            final_info = fleet_info(res, copy=True)  # reset_into changes res next
             self.core.reset_into(res, self.np_random, done)
-            infos = _step_info(res)
+            infos = fleet_info(res, copy=False)
             # the neutral outcome of replace_worlds is for the info only: the
             # returned rewards and flags are the ending step's
             infos.update({"final_obs": final_obs, "_final_obs": done.copy(),
                           "final_info": final_info, "_final_info": done.copy()})
             self._autoreset = np.zeros(B, dtype=bool)
         else:
-            infos = _step_info(res)
+            infos = fleet_info(res, copy=False)
             self._autoreset = done
         return obs, rewards, terminated, truncated, infos
 
@@ -191,13 +192,6 @@ class FleetVectorEnv(VectorEnv):
         return state
 
 
-_REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
-
-
-def _same(a: np.ndarray) -> np.ndarray:
-    return a
-
-
 def _world_mean(individual: np.ndarray) -> np.ndarray:
     """``individual.mean(axis=-1)`` (B, N) -> (B,), bit for bit, ~8x faster for small N.
 
@@ -214,32 +208,3 @@ def _world_mean(individual: np.ndarray) -> np.ndarray:
     for j in range(1, n):
         total += individual[:, j]
     return total / n
-
-
-def _step_info(res: StepResult, copy: bool = False) -> dict[str, Any]:
-    """``fleet_info(res)`` (the batched step info, same keys, values and dtypes), built
-    with fewer numpy calls: the reason names by one lookup into an object array, one
-    mask array copied for the ``"_key"`` entries.
-
-    ``res``'s arrays are made fresh by every ``FleetCore.step`` (never the core's state),
-    so the info may hold them; ``copy`` when ``res`` is changed afterwards (the final
-    info of a SAME_STEP autoreset)."""
-    terms = res.terms
-    c = np.copy if copy else _same
-    info: dict[str, Any] = {
-        "t": c(res.t),
-        "z_tilde": c(res.z_tilde),
-        "pitch_error": c(res.pitch_error),
-        "reward_terms": {k: c(terms[k]) for k in REWARD_TERMS},
-        "agent_rewards": c(res.individual),
-        # (most steps end no world: then no lookup)
-        "termination_reason": (_REASON_NAMES[res.reason] if res.reason.any()
-                               else np.full(res.reason.shape, None, dtype=object)),
-    }
-    if res.disconnected is not None:  # communication faults: the network's status
-        info["disconnected"] = np.copy(res.disconnected)
-        info["isolated"] = np.copy(res.isolated)
-    ones = np.ones(res.t.shape[0], dtype=bool)
-    for key in list(info):
-        info[f"_{key}"] = ones.copy()
-    return info

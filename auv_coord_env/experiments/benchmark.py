@@ -11,7 +11,7 @@ trajectories of the first episode(s), one panel per policy),
 depth and worst-vehicle depth error) and ``DIR/bar_<metric>.png`` (one bar chart per
 metric, with the intervals).
 
-Policies (:data:`SCRIPTED_POLICIES`, or a learned one):
+Policies (:func:`scripted_policies`, or a learned one):
 
 =============  ====================================================================
 ``smc``        the paper's SMC, eqs. (15)-(37), paper gains, ``sgn`` switching
@@ -23,13 +23,13 @@ Policies (:data:`SCRIPTED_POLICIES`, or a learned one):
 ``sac:PATH``   the same for SAC
 =============  ====================================================================
 
-Scenarios (:func:`resolve_scenario`): the built-ins of :data:`BUILTIN_SCENARIOS`
-(``paper``: the Section 5 graph, vehicle and desired depth with initial depths
-drawn from [5, 15] m; ``paper_fixed``: the paper's 10 / 12 / 8 m;
-``paper_uncertain``: ``paper`` on the reproduction's uncertain plant;
-``paper_faults``: ``paper`` with the faults of ``chain5_faults.yaml``), any
-other env preset (``chain5``, ``single``), a shipped scenario name
-(``configs/scenarios/``) or a path to a scenario file.
+Scenarios (:func:`resolve_scenario`): a shipped scenario name (``configs/scenarios/``:
+``paper``, ``paper_uncertain``, ``paper_faults``, ``chain5``, ``chain5_faults``,
+``random_tree10_faults``, ``cycles20_faults``, ...; the one registry of named setups)
+or a path to a scenario file.  The benchmark varies the initial condition by seed:
+every episode draws each vehicle's initial depth uniformly from ``initial_depth_range``
+(default :data:`PAPER_DEPTH_RANGE`, [5, 15] m; ``None`` / ``--initial-depth-range
+scenario`` keeps each scenario's own, e.g. the paper's 10 / 12 / 8 m).
 
 Seeding (common random numbers): episode e of scenario s has the seed
 :func:`episode_seed` ``(S, s, e)``; its initial depths are drawn from
@@ -63,22 +63,22 @@ from typing import Any
 import numpy as np
 
 from .. import metrics
-from ..dynamics.plant import THETA, Z
-from ..dynamics.vehicle import PAPER_AUV, Vehicle
-from ..envs.config import PRESETS, EnvConfig
-from ..envs.core import TERMINATION_REASONS, FleetCore
-from ..scenario import CONTROLLERS
+from ..dynamics.vehicle import Vehicle, get_vehicle
+from ..envs.config import EnvConfig, load_scenario
+from ..envs.core import FleetCore
+from ..files import list_scenarios
+from .rollout import Episode, rollout
 
 __all__ = [
-    "BUILTIN_SCENARIOS",
     "CSV_COLUMNS",
     "LEARNED_PREFIXES",
+    "SCRIPTED",
     "METRICS",
     "PROPORTION_COLUMNS",
-    "SCRIPTED_POLICIES",
+    "scripted_policies",
     "BenchmarkResult",
     "BenchmarkScenario",
-    "EpisodeLog",
+    "Episode",
     "Metric",
     "batch_seed",
     "episode_metrics",
@@ -88,45 +88,19 @@ __all__ = [
     "resolve_policy",
     "resolve_scenario",
     "run_benchmark",
+    "policy_names",
     "run_episodes",
     "summarize",
     "write_results",
 ]
 
-#: Names of the scripted policies.
-SCRIPTED_POLICIES: tuple[str, ...] = CONTROLLERS  # baselines.POLICY_NAMES (a test checks)
-
 #: Prefixes of learned policies, ``<prefix>:PATH``.
 LEARNED_PREFIXES: tuple[str, ...] = ("ppo", "sac")
 
-#: Initial-depth range [m] of the ``paper`` benchmark scenario (the paper's 10 / 12 / 8 m
-#: lie inside it).
+#: The benchmark's initial-depth range [m]: every episode draws each vehicle's initial
+#: depth uniformly from it, from the episode's seed (``initial_depth_range=None``: each
+#: scenario's own initial condition).  The paper's 10 / 12 / 8 m lie inside it.
 PAPER_DEPTH_RANGE: tuple[float, float] = (5.0, 15.0)
-
-#: Benchmark scenarios defined here (beyond the env presets), with their description.
-BUILTIN_SCENARIOS: dict[str, str] = {
-    "paper": "Section 5 (Figure 1 graph, Table 1 vehicle, z_d = 20 m), initial depths "
-             "uniform in [5, 15] m per vehicle and episode",
-    "paper_fixed": "Section 5 with the paper's initial depths 10 / 12 / 8 m (every episode the "
-                   "same)",
-    "paper_uncertain": "'paper' on the reproduction's uncertain plant (M_uw x1.2, M_uq x0.8, "
-                       "M_uud x0.8, x_G = +1 cm); the autopilots keep the nominal Table 1 model",
-    "paper_faults": "'paper' with the faults of chain5_faults.yaml: 0.5 s delay + 0-0.2 s "
-                    "jitter, 5 % Bernoulli + bursty loss on the follower links, vehicle 2 "
-                    "hears nobody 60-90 s (its only link, from vehicle 1, is out), 0.2 m/s "
-                    "head current, sensor noise",
-}
-
-#: The fault keys of ``paper_faults`` (those of ``configs/scenarios/chain5_faults.yaml``,
-#: with the outage moved to the paper graph's vehicle 2, whose only neighbour is vehicle 1).
-PAPER_FAULTS: dict[str, Any] = {
-    "link_faults": {"delay_steps": 10, "delay_jitter_steps": 4, "loss_probability": 0.05,
-                    "gilbert_elliott": {"p_good_to_bad": 0.01, "p_bad_to_good": 0.2}},
-    "topology": {"schedule": [[60.0, {"remove": [[2, 1]]}], [90.0, "figure1"]]},
-    "disturbances": {"current": {"north": -0.2},
-                     "sensor_noise": {"depth_std": 0.05, "pitch_std": 0.002,
-                                      "pitch_rate_std": 0.001}},
-}
 
 #: Default settling / success band [m].
 SETTLE_BAND = 0.2
@@ -242,40 +216,21 @@ class BenchmarkScenario:
         return dataclasses.replace(self, config=self.config.replace(episode_duration=duration))
 
 
-def _builtin(name: str) -> BenchmarkScenario:
-    desc = BUILTIN_SCENARIOS[name]
-    if name == "paper":
-        cfg = EnvConfig.from_kwargs(preset="paper", initial_depth_range=list(PAPER_DEPTH_RANGE))
-        return BenchmarkScenario(name, cfg, description=desc)
-    if name == "paper_fixed":
-        return BenchmarkScenario(name, EnvConfig.from_kwargs(preset="paper"), description=desc)
-    if name == "paper_uncertain":
-        from .reproduce import uncertain_plant
-
-        cfg = EnvConfig.from_kwargs(preset="paper", vehicle=uncertain_plant(),
-                                    initial_depth_range=list(PAPER_DEPTH_RANGE))
-        return BenchmarkScenario(name, cfg, model=PAPER_AUV, description=desc)
-    if name == "paper_faults":
-        cfg = EnvConfig.from_kwargs(preset="paper", initial_depth_range=list(PAPER_DEPTH_RANGE),
-                                    **PAPER_FAULTS)
-        return BenchmarkScenario(name, cfg, description=desc)
-    raise AssertionError(name)
-
-
 def _allowed_scenarios() -> str:
-    from ..scenario import list_scenarios
-
-    presets = [p for p in PRESETS if p not in BUILTIN_SCENARIOS]
-    return (f"built-in {list(BUILTIN_SCENARIOS)}, env presets {presets}, shipped scenario "
-            f"files {list_scenarios()}, or a path to a .yaml/.json scenario file")
+    return (f"shipped scenarios {list_scenarios()}, or a path to a .yaml/.json scenario "
+            f"file")
 
 
-def resolve_scenario(spec: str | PathLike | BenchmarkScenario) -> BenchmarkScenario:
-    """A :class:`BenchmarkScenario` from a name, a preset, a scenario file or itself.
+def resolve_scenario(spec: str | PathLike | BenchmarkScenario,
+                     initial_depth_range: tuple[float, float] | None = PAPER_DEPTH_RANGE
+                     ) -> BenchmarkScenario:
+    """A :class:`BenchmarkScenario` from a scenario name or file (or itself).
 
-    Order: :data:`BUILTIN_SCENARIOS`, then ``EnvConfig`` presets (``chain5``,
-    ``single``), then scenario files (a path, or a shipped name,
-    :func:`auv_coord_env.scenario.scenario_path`).
+    A name is a shipped scenario (``configs/scenarios/``, the one registry of named
+    setups); a path a scenario file.  The file's ``autopilot_model`` becomes the
+    scripted autopilots' nominal model.  ``initial_depth_range`` [m]: every episode
+    draws the initial depths from it (default :data:`PAPER_DEPTH_RANGE`); None keeps the
+    scenario's own initial condition.  A :class:`BenchmarkScenario` is returned as is.
 
     Raises
     ------
@@ -288,19 +243,17 @@ def resolve_scenario(spec: str | PathLike | BenchmarkScenario) -> BenchmarkScena
     if not isinstance(spec, (str, PathLike)):
         raise TypeError(f"scenarios: expected a name or a path, got {spec!r}")
     text = str(spec).strip()
-    if text in BUILTIN_SCENARIOS:
-        return _builtin(text)
-    if text in PRESETS:
-        return BenchmarkScenario(text, EnvConfig.from_kwargs(preset=text),
-                                 description=f"env preset {text!r}")
-    from ..scenario import load_scenario
-
     try:
         sc = load_scenario(text)
     except FileNotFoundError:
         raise ValueError(f"scenarios: unknown scenario {text!r}; allowed: "
                          f"{_allowed_scenarios()}") from None
-    return BenchmarkScenario(sc.name, sc.config, description=sc.description or str(sc.path))
+    cfg = sc.config
+    if initial_depth_range is not None:
+        cfg = cfg.replace(initial_depth_range=list(initial_depth_range))
+    model = None if sc.autopilot_model is None else get_vehicle(sc.autopilot_model)
+    return BenchmarkScenario(sc.name, cfg, model=model,
+                             description=sc.description or str(sc.path))
 
 
 # ----------------------------------------------------------------- policies
@@ -330,7 +283,7 @@ class PolicySpec:
     """A resolved policy name: :func:`resolve_policy`.
 
     ``name`` is the spec as given (the CSV ``policy`` column); ``kind`` one of
-    :data:`SCRIPTED_POLICIES` or :data:`LEARNED_PREFIXES`; ``path`` the model
+    :func:`scripted_policies` or :data:`LEARNED_PREFIXES`; ``path`` the model
     of a learned policy.
     """
 
@@ -394,12 +347,19 @@ def _bind_learned(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
     )
 
 
+def scripted_policies() -> tuple[str, ...]:
+    """The scripted policies' names: :data:`baselines.POLICY_NAMES`, the one registry."""
+    from baselines import POLICY_NAMES
+
+    return POLICY_NAMES
+
+
 def _allowed_policies() -> str:
-    return ", ".join([*SCRIPTED_POLICIES, *(f"{p}:PATH" for p in LEARNED_PREFIXES)])
+    return ", ".join([*scripted_policies(), *(f"{p}:PATH" for p in LEARNED_PREFIXES)])
 
 
 def resolve_policy(spec: str) -> PolicySpec:
-    """A :class:`PolicySpec` from a name: one of :data:`SCRIPTED_POLICIES` or ``ppo:PATH`` /
+    """A :class:`PolicySpec` from a name: one of :func:`scripted_policies` or ``ppo:PATH`` /
     ``sac:PATH`` (loaded here; needs stable-baselines3).
 
     Raises
@@ -415,7 +375,7 @@ def resolve_policy(spec: str) -> PolicySpec:
         raise ValueError(f"policies: expected a policy name, got {spec!r}; allowed: "
                          f"{_allowed_policies()}")
     name = spec.strip()
-    if name in SCRIPTED_POLICIES:
+    if name in scripted_policies():
         return PolicySpec(name, name)
     prefix, sep, path = name.partition(":")
     if not sep or prefix not in LEARNED_PREFIXES or not path:
@@ -441,7 +401,19 @@ def resolve_policy(spec: str) -> PolicySpec:
     return PolicySpec(name, prefix, p, learned)
 
 
-def _split(items: str | Iterable[Any]) -> list[Any]:
+#: In a policy list: every scripted policy (:func:`scripted_policies`).
+SCRIPTED = "scripted"
+
+
+def policy_names(items: str | Iterable[str]) -> list[str]:
+    """A policy list (names or one comma-separated string) with :data:`SCRIPTED` expanded."""
+    out: list[str] = []
+    for name in split_names(items):
+        out += list(scripted_policies()) if name == SCRIPTED else [name]
+    return out
+
+
+def split_names(items: str | Iterable[Any]) -> list[Any]:
     if isinstance(items, str):
         return [s.strip() for s in items.split(",") if s.strip()]
     return list(items)
@@ -469,84 +441,10 @@ def batch_seed(seed: int, name: str) -> int:
 
 
 # ------------------------------------------------------------------ running
-@dataclass
-class EpisodeLog:
-    """One flown episode; arrays of shape (T, N) unless noted, T = steps + 1 samples
-    (fewer when the state became non-finite).
-
-    ``t`` (T,) [s]; ``depth`` [m]; ``pitch`` [rad]; ``rudder`` the actual rudder
-    over [t_k, t_k+1) [rad] (the last sample repeats the last one);
-    ``desired_depth`` (T,) [m]; ``termination_reason`` None or a name of
-    :data:`~auv_coord_env.envs.core.TERMINATION_REASONS`; ``seed``; ``initial_depths`` (N,).
-    """
-
-    t: np.ndarray
-    depth: np.ndarray
-    pitch: np.ndarray
-    rudder: np.ndarray
-    desired_depth: np.ndarray
-    termination_reason: str | None
-    seed: int
-    initial_depths: np.ndarray
-    steps: int
-
-
-def _initial_depths(core: FleetCore, seeds: Sequence[int]) -> np.ndarray:
-    """(len(seeds), N): each episode's draw, as ``env.reset(seed=s)`` makes it."""
-    return np.concatenate([core.initial_depths(np.random.default_rng(s), 1) for s in seeds])
-
-
-def _fly(core: FleetCore, policy: BoundPolicy, rng: np.random.Generator,
-         depths: np.ndarray | None, seeds: Sequence[int]) -> list[EpisodeLog]:
-    """All worlds of ``core`` for one episode; a world is logged until it terminates."""
-    B = core.n_worlds
-    snap = core.reset(rng, depths=depths)
-    policy.reset()
-    z0 = core.x[..., Z].copy()
-    E = core.episode_steps
-    t = np.arange(E + 1) * core.dt
-    depth = np.empty((E + 1, B, core.n_vehicles))
-    pitch = np.empty_like(depth)
-    rudder = np.empty_like(depth)
-    zd = np.empty((E + 1, B))
-    end = np.full(B, E, dtype=np.int64)  # last sample index of each world
-    reason = np.zeros(B, dtype=np.int64)
-    alive = np.ones(B, dtype=bool)
-    depth[0], pitch[0], zd[0] = core.x[..., Z], core.x[..., THETA], snap.desired_depth
-    with np.errstate(all="ignore"):  # a diverged world's arithmetic is not news
-        for k in range(E):
-            res = core.step(policy(snap.obs))
-            rudder[k] = core.rudder
-            depth[k + 1], pitch[k + 1], zd[k + 1] = core.x[..., Z], core.x[..., THETA], \
-                res.desired_depth
-            done = alive & res.terminated
-            if done.any():
-                end[done] = k + 1
-                reason[done] = res.reason[done]
-                alive &= ~done
-                if not alive.any():
-                    break
-            snap = res
-    logs = []
-    for b in range(B):
-        n = int(end[b]) + 1
-        d, p, r = depth[:n, b], pitch[:n, b], rudder[:n, b].copy()
-        r[n - 1] = r[n - 2] if n >= 2 else 0.0  # no rudder after the last sample
-        ok = np.isfinite(d).all(axis=1) & np.isfinite(p).all(axis=1) & np.isfinite(r).all(axis=1)
-        m = n if ok.all() else int(np.argmin(ok))  # keep the finite prefix
-        logs.append(EpisodeLog(
-            t=t[:m].copy(), depth=d[:m].copy(), pitch=p[:m].copy(), rudder=r[:m].copy(),
-            desired_depth=zd[:m, b].copy(),
-            termination_reason=TERMINATION_REASONS[int(reason[b])], seed=int(seeds[b]),
-            initial_depths=z0[b].copy(), steps=int(end[b]),
-        ))
-    return logs
-
-
 def run_episodes(policy: PolicySpec | str, scenario: BenchmarkScenario | str, episodes: int,
-                 seed: int = 0, *, batch: bool = True) -> list[EpisodeLog]:
+                 seed: int = 0, *, batch: bool = True) -> list[Episode]:
     """Fly ``episodes`` seeded episodes of ``scenario`` with ``policy`` (see the module
-    docstring for the seeding).
+    docstring for the seeding) through :func:`~.rollout.rollout`.
 
     Raises
     ------
@@ -555,54 +453,54 @@ def run_episodes(policy: PolicySpec | str, scenario: BenchmarkScenario | str, ep
     """
     spec = resolve_policy(policy) if isinstance(policy, str) else policy
     sc = resolve_scenario(scenario)
-    episodes = _count("episodes", episodes)
-    seed = _count("seed", seed, low=0)
+    episodes = count_arg("episodes", episodes)
+    seed = count_arg("seed", seed, low=0)
     seeds = [episode_seed(seed, sc.key, e) for e in range(episodes)]
     cfg = spec.config_for(sc.config)
     if batch:
         core = FleetCore(cfg, n_worlds=episodes)
         bound = spec.bind(core, sc)
-        depths = _initial_depths(core, seeds)
-        return _fly(core, bound, np.random.default_rng(batch_seed(seed, sc.name)), depths, seeds)
+        # each episode's draw, as ``env.reset(seed=s)`` makes it
+        depths = np.concatenate([core.initial_depths(np.random.default_rng(s), 1)
+                                 for s in seeds])
+        return rollout(core, bound, np.random.default_rng(batch_seed(seed, sc.name)),
+                       depths=depths, seeds=seeds).episodes()
     core = FleetCore(cfg, n_worlds=1)
     bound = spec.bind(core, sc)
-    logs: list[EpisodeLog] = []
-    for s in seeds:
-        logs += _fly(core, bound, np.random.default_rng(s), None, [s])
-    return logs
+    return [rollout(core, bound, np.random.default_rng(s), seeds=[s]).episode(0)
+            for s in seeds]
 
 
-def _count(name: str, value: object, low: int = 1) -> int:
+def _depth_range(value: object) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in value)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        raise ValueError(f"initial_depth_range: expected [low, high] in m, got {value!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise ValueError(f"initial_depth_range: must be [low, high] m with 0 <= low < high, "
+                         f"got {value!r}")
+    return lo, hi
+
+
+def count_arg(name: str, value: object, low: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
     return int(value)
 
 
-def episode_metrics(log: EpisodeLog, rudder_limit: float, band: float = SETTLE_BAND
+def episode_metrics(ep: Episode, rudder_limit: float, band: float = SETTLE_BAND
                     ) -> dict[str, Any]:
-    """The metric columns of one episode (the keys of :data:`METRICS` plus
-    ``steps``, ``duration_s``, ``termination_reason``), from :mod:`auv_coord_env.metrics`.
+    """The metric columns of one episode (the keys of :data:`METRICS` plus ``steps``,
+    ``duration_s``, ``termination_reason``): :func:`auv_coord_env.metrics.episode_metrics`.
 
     Definitions: ``docs/benchmark.md``.  A terminated episode is measured over
     its flown part; it is never a success and never settled.
     """
-    if log.t.shape[0] < 2:  # diverged at once: nothing finite to measure
-        m: dict[str, Any] = {c.column: None for c in METRICS}
-    else:
-        m = metrics.rollout_metrics(log.t, log.depth, log.desired_depth, log.pitch, log.rudder,
-                                    settle_band=band, delta_max=rudder_limit)
-        m.pop("surface_convergence_time_s")
-    terminated = log.termination_reason is not None
-    if terminated:
-        m["depth_settling_time_s"] = None
-    final = m["final_depth_error_m"]
-    m["terminated"] = int(terminated)
-    m["settled"] = int(m["depth_settling_time_s"] is not None)
-    m["success"] = int(not terminated and final is not None and final <= band)
-    m["steps"] = log.steps
-    m["duration_s"] = float(log.steps) * float(log.t[1] - log.t[0]) if log.t.shape[0] > 1 \
-        else 0.0
-    m["termination_reason"] = log.termination_reason
+    m = metrics.episode_metrics(ep.t, ep.depth, ep.desired_depth, ep.pitch, ep.rudder,
+                                terminated=ep.termination_reason is not None, steps=ep.steps,
+                                settle_band=band, delta_max=rudder_limit)
+    m.pop("surface_convergence_time_s")
+    m["termination_reason"] = ep.termination_reason
     return m
 
 
@@ -620,19 +518,20 @@ class BenchmarkResult:
     rows: list[dict[str, Any]]
     summary: dict[str, dict[str, dict[str, Any]]]
     skipped: list[tuple[str, str, str]]
-    logs: dict[tuple[str, str], list[EpisodeLog]]
+    logs: dict[tuple[str, str], list[Episode]]
     settings: dict[str, Any]
     files: list[Path] = field(default_factory=list)
 
 
 def run_benchmark(
-    policies: str | Sequence[str] = ("smc", "asmc", "smc-bl", "asmc-bl", "pid"),
+    policies: str | Sequence[str] = SCRIPTED,
     scenarios: str | Sequence[str | PathLike | BenchmarkScenario] = ("paper",),
     episodes: int = 10,
     seed: int = 0,
     out: str | PathLike | None = None,
     *,
     duration: float | None = None,
+    initial_depth_range: tuple[float, float] | None = PAPER_DEPTH_RANGE,
     batch: bool = True,
     band: float = SETTLE_BAND,
     plot_episodes: int = 1,
@@ -644,8 +543,9 @@ def run_benchmark(
     Parameters
     ----------
     policies
-        Names (or one comma-separated string): :data:`SCRIPTED_POLICIES`,
-        ``ppo:PATH``, ``sac:PATH``.  All are resolved (and learned models
+        Names (or one comma-separated string): :func:`scripted_policies`,
+        ``ppo:PATH``, ``sac:PATH``; ``"scripted"`` (the default) stands for every
+        scripted policy.  All are resolved (and learned models
         loaded) before anything runs.
     scenarios
         Names, paths or :class:`BenchmarkScenario` objects (:func:`resolve_scenario`).
@@ -659,6 +559,11 @@ def run_benchmark(
         None: nothing is written.
     duration
         Episode length override [s] for every scenario (None: each scenario's).
+    initial_depth_range
+        [low, high] m: every episode of every named scenario draws its initial depths
+        uniformly from it, from the episode's seed (default :data:`PAPER_DEPTH_RANGE`);
+        None: each scenario's own initial condition (a :class:`BenchmarkScenario`
+        passed in is always flown as it is).
     batch
         Fly the K episodes as K worlds of one core (fast); False: one episode
         at a time, each exactly ``parallel_env(...).reset(seed=seed)``.
@@ -677,8 +582,8 @@ def run_benchmark(
         Unknown or duplicate policy / scenario names (naming them), or no
         policy that can run in any scenario.
     """
-    pol_specs = _split(policies)
-    sc_specs = _split(scenarios) if isinstance(scenarios, str) else list(scenarios)
+    pol_specs = policy_names(policies)
+    sc_specs = split_names(scenarios) if isinstance(scenarios, str) else list(scenarios)
     if not pol_specs:
         raise ValueError("policies: give at least one policy")
     if not sc_specs:
@@ -688,18 +593,20 @@ def run_benchmark(
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"policies: duplicate policy name(s) {dup}")
-    scs = [resolve_scenario(s).with_duration(duration) for s in sc_specs]
+    if initial_depth_range is not None:
+        initial_depth_range = _depth_range(initial_depth_range)
+    scs = [resolve_scenario(s, initial_depth_range).with_duration(duration) for s in sc_specs]
     sc_names = [s.name for s in scs]
     dup = sorted({n for n in sc_names if sc_names.count(n) > 1})
     if dup:
         raise ValueError(f"scenarios: duplicate scenario name(s) {dup}")
-    episodes = _count("episodes", episodes)
-    seed = _count("seed", seed, low=0)
-    plot_episodes = _count("plot_episodes", plot_episodes, low=0)
+    episodes = count_arg("episodes", episodes)
+    seed = count_arg("seed", seed, low=0)
+    plot_episodes = count_arg("plot_episodes", plot_episodes, low=0)
 
     rows: list[dict[str, Any]] = []
     skipped: list[tuple[str, str, str]] = []
-    logs: dict[tuple[str, str], list[EpisodeLog]] = {}
+    logs: dict[tuple[str, str], list[Episode]] = {}
     for sc in scs:
         limit = float(min(v.rudder_limit for v in sc.config.vehicles))
         for spec in resolved:
@@ -725,6 +632,8 @@ def run_benchmark(
     settings = {
         "policies": names, "scenarios": sc_names, "episodes": episodes, "seed": seed,
         "duration_s": {s.name: s.config.duration for s in scs}, "batch": batch, "band_m": band,
+        "initial_depth_range_m": None if initial_depth_range is None
+        else list(initial_depth_range),
         "descriptions": {s.name: s.description for s in scs}, "command": command,
     }
     result = BenchmarkResult(rows, summarize(rows), skipped, logs, settings)
@@ -823,7 +732,7 @@ def read_results(path: str | PathLike, str_columns: Iterable[str] = ()
     return out
 
 
-def _fmt_rate(mean: float | None, low: float | None, high: float | None) -> str:
+def fmt_rate(mean: float | None, low: float | None, high: float | None) -> str:
     """A rate with its bounds in per cent: ``100 % [72, 100]``."""
     if mean is None:
         return "-"
@@ -834,7 +743,7 @@ def _fmt_rate(mean: float | None, low: float | None, high: float | None) -> str:
 
 def _fmt_ci(stat: Mapping[str, Any], fmt: str) -> str:
     if "low" in stat:  # a proportion: asymmetric Wilson bounds
-        return _fmt_rate(stat["mean"], stat["low"], stat["high"])
+        return fmt_rate(stat["mean"], stat["low"], stat["high"])
     if stat["mean"] is None:
         return "-"
     text = fmt.format(stat["mean"])
@@ -888,7 +797,7 @@ def format_summary(result: BenchmarkResult) -> str:
     return "\n".join(lines)
 
 
-def _slug(name: str) -> str:
+def slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "scenario"
 
 
@@ -929,7 +838,7 @@ def _json_default(value: Any) -> Any:
 
 
 # ------------------------------------------------------------------ figures
-def _figure(**kw: Any) -> Any:
+def new_figure(**kw: Any) -> Any:
     """A pyplot-free figure (no global backend state: safe in notebooks and threads)."""
     from matplotlib.figure import Figure
 
@@ -946,7 +855,7 @@ def plot_depths(result: BenchmarkResult, out: Path) -> list[Path]:
             continue
         ncol = min(3, len(pols))
         nrow = math.ceil(len(pols) / ncol)
-        fig = _figure(figsize=(4.6 * ncol, 3.3 * nrow))
+        fig = new_figure(figsize=(4.6 * ncol, 3.3 * nrow))
         axes = np.atleast_1d(fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
                              ).ravel()
         for ax, pol in zip(axes, pols):
@@ -972,7 +881,7 @@ def plot_depths(result: BenchmarkResult, out: Path) -> list[Path]:
         n = max(len(v) for k, v in result.logs.items() if k[0] == sc)
         fig.suptitle(f"Depths, scenario {sc} (first {n} episode{'s' if n > 1 else ''})")
         fig.tight_layout()
-        path = out / f"depth_{_slug(sc)}.png"
+        path = out / f"depth_{slug(sc)}.png"
         fig.savefig(path, dpi=100)
         paths.append(path)
     return paths
@@ -987,7 +896,7 @@ def plot_overlays(result: BenchmarkResult, out: Path) -> list[Path]:
         pols = [p for p in result.settings["policies"] if result.logs.get((sc, p))]
         if not pols:
             continue
-        fig = _figure(figsize=(10, 3.6))
+        fig = new_figure(figsize=(10, 3.6))
         ax_z, ax_e = fig.subplots(1, 2, sharex=True)
         zd = None
         for j, pol in enumerate(pols):
@@ -1016,13 +925,13 @@ def plot_overlays(result: BenchmarkResult, out: Path) -> list[Path]:
         fig.suptitle(f"Scenario {sc}, episode 0 (the same initial depths for every policy)",
                      fontsize=10)
         fig.tight_layout()
-        path = out / f"depth_overlay_{_slug(sc)}.png"
+        path = out / f"depth_overlay_{slug(sc)}.png"
         fig.savefig(path, dpi=100)
         paths.append(path)
     return paths
 
 
-def _error_bar(stat: Mapping[str, Any]) -> tuple[float, float]:
+def error_bar(stat: Mapping[str, Any]) -> tuple[float, float]:
     """(below, above) the mean: the Wilson bounds of a proportion, else ± half-width
     (0 where there is none)."""
     if stat.get("low") is not None and stat.get("high") is not None:
@@ -1041,7 +950,7 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
     pols = result.settings["policies"]
     width = 0.8 / max(1, len(pols))
     for m in METRICS:
-        fig = _figure(figsize=(max(5.0, 1.2 + 1.1 * len(scs) * max(1, len(pols)) * 0.5), 3.6))
+        fig = new_figure(figsize=(max(5.0, 1.2 + 1.1 * len(scs) * max(1, len(pols)) * 0.5), 3.6))
         ax = fig.subplots()
         values = []
         for j, pol in enumerate(pols):
@@ -1052,7 +961,7 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
                     continue
                 xs.append(g + (j - (len(pols) - 1) / 2) * width)
                 ys.append(stat["mean"])
-                below, above = _error_bar(stat)
+                below, above = error_bar(stat)
                 lo.append(below)
                 hi.append(above)
             values += ys

@@ -50,16 +50,19 @@ from typing import Any
 from .. import metrics
 from .benchmark import (
     CSV_COLUMNS,
+    PAPER_DEPTH_RANGE,
     PROPORTION_COLUMNS,
+    SCRIPTED,
     SETTLE_BAND,
     BenchmarkScenario,
     NotApplicable,
-    _count,
-    _error_bar,
-    _figure,
-    _fmt_rate,
-    _slug,
-    _split,
+    count_arg,
+    error_bar,
+    fmt_rate,
+    new_figure,
+    policy_names,
+    slug,
+    split_names,
     episode_metrics,
     read_results,
     resolve_policy,
@@ -211,7 +214,7 @@ class RobustnessResult:
 
 
 def run_robustness(
-    policies: str | Sequence[str] = ("smc", "asmc", "smc-bl", "asmc-bl", "pid"),
+    policies: str | Sequence[str] = SCRIPTED,
     scenarios: str | Sequence[str | PathLike | BenchmarkScenario] = ("paper",),
     episodes: int = 10,
     seed: int = 0,
@@ -222,6 +225,7 @@ def run_robustness(
     delay_levels_s: Sequence[float] = DELAY_LEVELS_S,
     availability: Sequence[float] = LINK_AVAILABILITY,
     schedule: bool = True,
+    initial_depth_range: tuple[float, float] | None = PAPER_DEPTH_RANGE,
     batch: bool = True,
     band: float = SETTLE_BAND,
     progress: Callable[[str], None] | None = None,
@@ -233,19 +237,19 @@ def run_robustness(
     levels (:func:`conditions`).  Policies that cannot act in a scenario are
     skipped (listed in ``skipped`` and ``robustness.md``).
     """
-    specs = [resolve_policy(p) for p in _split(policies)]
+    specs = [resolve_policy(p) for p in policy_names(policies)]
     if not specs:
         raise ValueError("policies: give at least one policy")
     names = [p.name for p in specs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"policies: duplicate policy name(s) {dup}")
-    sc_specs = _split(scenarios) if isinstance(scenarios, str) else list(scenarios)
-    bases = [resolve_scenario(s).with_duration(duration) for s in sc_specs]
+    sc_specs = split_names(scenarios) if isinstance(scenarios, str) else list(scenarios)
+    bases = [resolve_scenario(s, initial_depth_range).with_duration(duration) for s in sc_specs]
     if not bases:
         raise ValueError("scenarios: give at least one scenario")
-    episodes = _count("episodes", episodes)
-    seed = _count("seed", seed, low=0)
+    episodes = count_arg("episodes", episodes)
+    seed = count_arg("seed", seed, low=0)
 
     rows: list[dict[str, Any]] = []
     skipped: list[tuple[str, str, str]] = []
@@ -396,7 +400,7 @@ def _table(summary: Sequence[Mapping[str, Any]], base: str, sweep: str, metric: 
                 cells.append("-")
                 continue
             if metric in _PROPORTIONS:
-                cells.append(_fmt_rate(s[f"{metric}_mean"], s[f"{metric}_low"],
+                cells.append(fmt_rate(s[f"{metric}_mean"], s[f"{metric}_low"],
                                        s[f"{metric}_high"]))
                 continue
             text = fmt.format(s[f"{metric}_mean"])
@@ -464,7 +468,7 @@ _MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
 def _error(s: Mapping[str, Any], metric: str) -> tuple[float, float]:
     """(below, above) the mean of ``metric`` in summary row ``s`` (Wilson bounds of a 0/1
     metric, else ± half-width)."""
-    return _error_bar({"mean": s[f"{metric}_mean"], "half_width": s[f"{metric}_hw"],
+    return error_bar({"mean": s[f"{metric}_mean"], "half_width": s[f"{metric}_hw"],
                        "low": s.get(f"{metric}_low"), "high": s.get(f"{metric}_high")})
 
 
@@ -487,7 +491,7 @@ def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Pa
         ticks = None
     span = (max(xs.values()) - min(xs.values())) or 1.0
     pols = result.settings["policies"]
-    fig = _figure(figsize=(13, 3.8))
+    fig = new_figure(figsize=(13, 3.8))
     axes = fig.subplots(1, 3)
     panels = (("depth_iae_m_s", "depth IAE [m s] (log)"),
               (RATIO_COLUMN, "IAE / fault-free IAE (paired)"), ("success", "success rate"))
@@ -522,6 +526,6 @@ def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Pa
     fig.suptitle(f"{base}: {sweep} ({result.settings['episodes']} episodes per point, "
                  "mean and 95 % interval; success: Wilson)", fontsize=10)
     fig.tight_layout()
-    path = out / f"robustness_{sweep}_{_slug(base)}.png"
+    path = out / f"robustness_{sweep}_{slug(base)}.png"
     fig.savefig(path, dpi=90)
     return path

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..dynamics.vehicle import Vehicle
+from ..validation import check_keys, prefixed
 
 __all__ = [
     "ADDED_MASS_FIELDS",
@@ -58,6 +59,8 @@ RELATIVE_FIELDS = tuple(
     f.name for f in dataclasses.fields(Vehicle) if f.name not in ("name", "notes")
 )
 _ABSOLUTE_FIELDS = ("x_g", "z_g", "buoyancy")
+#: Keys of a model-mismatch dict (:meth:`ModelMismatch.from_spec`).
+SPEC_KEYS = ("relative", "uniform", *_ABSOLUTE_FIELDS)
 
 
 def _bound(name: str, value: object, hi: float) -> float:
@@ -134,6 +137,38 @@ class ModelMismatch:
                 f"ModelMismatch.uniform: unknown keyword(s) {bad}; allowed: {list(_ABSOLUTE_FIELDS)}"
             )
         return cls(relative={name: bound for name in fields}, **absolute)
+
+    @classmethod
+    def from_spec(cls, spec: object) -> ModelMismatch:
+        """A ModelMismatch, None (no mismatch) or a dict with keys ``relative`` (``{field:
+        bound}``), ``uniform`` (one bound for every lumped hydrodynamic derivative not in
+        ``relative``), ``x_g``, ``z_g``, ``buoyancy``; errors name ``model_mismatch.<key>``."""
+        if spec is None:
+            return cls()
+        if isinstance(spec, ModelMismatch):
+            return spec
+        kw = dict(check_keys("model_mismatch", spec, SPEC_KEYS))
+        rel = kw.pop("relative", None)
+        rel = {} if rel is None else rel
+        if not isinstance(rel, Mapping):
+            raise TypeError(
+                f"model_mismatch.relative: expected a dict {{Vehicle field: bound in [0, 1)}}, "
+                f"got {rel!r}"
+            )
+        rel = dict(rel)
+        if "uniform" in kw:  # shorthand: one bound for every lumped hydrodynamic derivative
+            r = kw.pop("uniform")
+            for name in HYDRODYNAMIC_FIELDS:
+                rel.setdefault(name, r)
+        try:
+            return cls(relative=rel, **kw)
+        except (TypeError, ValueError) as exc:
+            raise prefixed(exc, "model_mismatch") from None
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain-Python form; :meth:`from_spec` rebuilds it."""
+        return {"relative": self.bounds, "x_g": self.x_g, "z_g": self.z_g,
+                "buoyancy": self.buoyancy}
 
     @property
     def bounds(self) -> dict[str, float]:

@@ -122,6 +122,7 @@ same seed gives the same sequence; a fault-free static network draws nothing.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import operator
 from dataclasses import dataclass, field
@@ -131,7 +132,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..comms import Inbox, SlotTable
-from ..graph import CommGraph, _validate_adjacency
+from ..validation import check_keys, prefixed
+from ..graph import CommGraph, validate_adjacency
 
 __all__ = ["GilbertElliott", "LinkFaults", "Network", "TopologySchedule"]
 
@@ -221,6 +223,25 @@ class GilbertElliott:
                 "p_good_to_bad, p_bad_to_good: at least one must be > 0 (both 0 freeze the "
                 "chain in its initial state and it has no stationary distribution)"
             )
+
+    @classmethod
+    def from_spec(cls, spec: object) -> GilbertElliott:
+        """A GilbertElliott, or a dict of its fields (what a YAML file holds)."""
+        if isinstance(spec, GilbertElliott):
+            return spec
+        name = "link_faults.gilbert_elliott"
+        d = check_keys(name, spec, [f.name for f in dataclasses.fields(cls)])
+        missing = [k for k in ("p_good_to_bad", "p_bad_to_good") if k not in d]
+        if missing:
+            raise TypeError(f"{name}: missing key(s) {missing} (required: p_good_to_bad, "
+                            f"p_bad_to_good; optional: loss_in_good, loss_in_bad)")
+        try:
+            return cls(**d)
+        except (TypeError, ValueError) as exc:
+            raise prefixed(exc, name) from None
+
+    def to_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     @property
     def stationary_bad(self) -> float:
@@ -320,6 +341,33 @@ class LinkFaults:
         if self.isolation not in ("hold", "zero"):
             raise ValueError(f"isolation: must be 'hold' or 'zero', got {self.isolation!r}")
 
+    @classmethod
+    def from_spec(cls, spec: object) -> LinkFaults:
+        """A LinkFaults, a dict of its fields (``gilbert_elliott`` a dict too; ``max_age``
+        None means inf) or None (no fault); errors name ``link_faults.<key>``."""
+        if spec is None:
+            return cls()
+        if isinstance(spec, LinkFaults):
+            return spec
+        kw = dict(check_keys("link_faults", spec, [f.name for f in dataclasses.fields(cls)]))
+        if kw.get("gilbert_elliott") is not None:
+            kw["gilbert_elliott"] = GilbertElliott.from_spec(kw["gilbert_elliott"])
+        if "max_age" in kw and kw["max_age"] is None:
+            kw["max_age"] = math.inf
+        try:
+            return cls(**kw)
+        except (TypeError, ValueError) as exc:
+            raise prefixed(exc, "link_faults") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python fields (YAML/JSON-friendly); :meth:`from_spec` rebuilds it."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if self.link_delay_steps is not None:
+            out["link_delay_steps"] = [list(row) for row in self.link_delay_steps]
+        if self.gilbert_elliott is not None:
+            out["gilbert_elliott"] = self.gilbert_elliott.to_dict()
+        return out
+
     @property
     def max_delay_steps(self) -> int:
         """Largest delay a packet can have: ``delay_steps + delay_jitter_steps`` plus the
@@ -337,7 +385,7 @@ def _as_adjacency(g: object, where: str) -> np.ndarray:
     if isinstance(g, CommGraph):
         return g.adjacency
     try:
-        return _validate_adjacency(g)  # type: ignore[arg-type]
+        return validate_adjacency(g)  # type: ignore[arg-type]
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
 
@@ -436,6 +484,9 @@ class _Channel:
     held packet per link is ``held`` (B, L, F) sent at ``held_step`` (B, L),
     ``-1`` for none.
     """
+
+    #: The per-world arrays (leading axis B): what a masked delivery keeps for the others.
+    STATE = ("content", "arrival", "sent_step", "held", "held_step")
 
     def __init__(self, batch: int, depth: int, src: np.ndarray, n_senders: int, n_fields: int):
         self.depth = depth
@@ -597,6 +648,10 @@ class Network:
         self._n_fields: int | None = None
         self._alloc_state()
 
+    #: The network's own per-world state arrays (besides its channels and holds).
+    _STATE = ("_step", "_markov_up", "_markov_lead_up", "_ge_bad", "_gidx", "_link_up",
+              "_lead_up", "_isolated", "_n_inputs")
+
     # ------------------------------------------------------------ bookkeeping
     @property
     def n_slots(self) -> int:
@@ -699,6 +754,8 @@ class Network:
         message: np.ndarray,
         desired_depth: ArrayLike,
         desired_depth_rate: ArrayLike,
+        *,
+        mask: ArrayLike | None = None,
     ) -> Inbox:
         """One control step: transmit this step's packets and return what each vehicle holds.
 
@@ -713,13 +770,50 @@ class Network:
         desired_depth, desired_depth_rate : float or array_like
             The leader's ``z_d`` [m] and ``z_d_dot`` [m/s], scalar or ``batch_shape``.
 
+        mask : array_like of bool, optional
+            Shape ``batch_shape``: only these worlds take this step (a masked reset's
+            first delivery: the other worlds have had this step's delivery already);
+            the others keep every fault state, buffer and counter.  The random draws
+            have the shapes of a full delivery either way, so the stream stays seeded.
+
         Returns
         -------
         Inbox
-            Shapes ``batch_shape + (N,)`` / ``(N, K)`` / ``(N, K, M)``.
+            Shapes ``batch_shape + (N,)`` / ``(N, K)`` / ``(N, K, M)``; the worlds not
+            in ``mask`` get what they would have got, but their state does not advance.
         """
         if self._rng is None:
             raise RuntimeError("call reset(rng) before deliver()")
+        if mask is None:
+            return self._deliver(t, depth, depth_rate, pitch, pitch_rate, message,
+                                 desired_depth, desired_depth_rate)
+        mk = np.asarray(mask)
+        if mk.dtype != bool or mk.shape != self.batch_shape:
+            raise ValueError(f"mask: must be a bool array of shape batch_shape="
+                             f"{self.batch_shape}, got dtype {mk.dtype} and shape {mk.shape}")
+        keep = ~mk.reshape(-1)
+        saved = [(holder, name, _get(holder, name)[keep].copy())
+                 for holder, name in self._world_state()]
+        inbox = self._deliver(t, depth, depth_rate, pitch, pitch_rate, message, desired_depth,
+                              desired_depth_rate)
+        for holder, name, old in saved:
+            _get(holder, name)[keep] = old
+        return inbox
+
+    def _world_state(self) -> list[tuple[Any, str]]:
+        """Every per-world state array (leading axis B) as (holder, name) pairs."""
+        items: list[tuple[Any, str]] = [(self, name) for name in self._STATE]
+        for channel in (self._lead, self._fol):
+            if channel is not None:
+                items += [(channel, name) for name in _Channel.STATE]
+        if self._last is not None:
+            items += [(self._last, key) for key in self._last]
+        return items
+
+    def _deliver(self, t: ArrayLike, depth: np.ndarray, depth_rate: np.ndarray,
+                 pitch: np.ndarray, pitch_rate: np.ndarray, message: np.ndarray,
+                 desired_depth: ArrayLike, desired_depth_rate: ArrayLike) -> Inbox:
+        """:meth:`deliver` of every world."""
         bs, b, n, k = self.batch_shape, self._b, self.n_vehicles, self.n_slots
         fields = []
         for name, arr in (
@@ -746,7 +840,7 @@ class Network:
             # path below gives the same arrays bit for bit (tested); this is faster.
             self._step += 1
             self._lead.held_step[:] = (self._step - 1)[:, None]
-            self._n_inputs = np.broadcast_to(self._static_inputs, (b, n))
+            self._n_inputs = np.broadcast_to(self._static_inputs, (b, n)).copy()
             dd = _per_world(desired_depth, bs, "desired_depth").reshape(bs)
             dr = _per_world(desired_depth_rate, bs, "desired_depth_rate").reshape(bs)
             return self.slots.deliver(*(x.reshape(bs + (n,)) for x in fields), msg, dd, dr)
@@ -805,7 +899,7 @@ class Network:
         denom = np.where(n_in > 0, denom, 1.0)
         weight = num_s / denom[..., None]
         lead_w = num_l / denom
-        data = np.where(usable[..., None], fol.held.reshape(b, n, k, -1), 0.0)
+        data = np.where(usable[..., None], fol.held.reshape(b, n, k, self._n_fields), 0.0)
         lead_data = np.where((lead_w > 0)[..., None], self._lead.held, 0.0)
         sent_step = np.where(usable, held_step, step[:, None, None])
         valid = usable
@@ -981,6 +1075,10 @@ class Network:
             "graph_index": self._gidx.reshape(bs).copy(),
             "step": self._step.reshape(bs).copy(),
         }
+
+
+def _get(holder: Any, name: str) -> np.ndarray:
+    return holder[name] if isinstance(holder, dict) else getattr(holder, name)
 
 
 def _markov_step(

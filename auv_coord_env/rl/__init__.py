@@ -29,7 +29,6 @@ __all__ = [
     "TrainResult",
     "paper_metrics",
     "resolve_config",
-    "rollout",
     "segment_seed",
     "train",
 ]
@@ -41,7 +40,6 @@ _LAZY = {
     "LearnedPolicy": "policy",
     "SharedPolicyVecEnv": "vec_env",
     "paper_metrics": "evaluate",
-    "rollout": "evaluate",
 }
 
 

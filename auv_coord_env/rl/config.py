@@ -34,7 +34,7 @@ from typing import Any
 
 import yaml
 
-from ..envs.config import _ALTERNATIVES
+from ..envs.config import ALTERNATIVE_KEYS
 from ..registration import ENV_IDS as GYM_ENV_IDS
 
 __all__ = [
@@ -189,7 +189,7 @@ def merge_env_kwargs(base: Mapping[str, Any], layer: Mapping[str, Any]) -> dict[
     """``layer`` over ``base``; giving one key of an alternative pair (``initial_depths`` /
     ``initial_depth_range``, ``episode_steps`` / ``episode_duration``) drops the other."""
     out = dict(base)
-    for a, b in _ALTERNATIVES:
+    for a, b in ALTERNATIVE_KEYS:
         if a in layer and b not in layer:
             out.pop(b, None)
         elif b in layer and a not in layer:

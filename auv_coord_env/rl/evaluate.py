@@ -1,11 +1,11 @@
-"""Roll a policy out on the PettingZoo env and score it as the core runner scores the SMC.
+"""Score a policy on one episode of an environment config, as every experiment scores.
 
-:func:`rollout` steps ``parallel_env(**env_kwargs)`` through its public API (the
-same env a user or the benchmark gets) and records the trajectory;
-:func:`paper_metrics` gives the numbers reported for the shipped model: depth IAE
-``metrics.iae(t, depth - z_d)`` (summed over vehicles, trapezoidal, samples at
-t = 0, dt, ..., T like :func:`auv_coord_env.sim.closed_loop.simulate`) and the
-largest actual rudder angle.
+:func:`paper_metrics` flies a batched policy (observations (B, N, obs_dim) -> actions,
+e.g. a :class:`~.policy.LearnedPolicy`) through the one rollout path
+(:func:`auv_coord_env.experiments.rollout.rollout`) on ``EnvConfig.from_kwargs(
+**env_kwargs)`` (default: the ``paper`` preset) and measures it with
+:func:`auv_coord_env.metrics.episode_metrics`: the numbers reported for a trained model
+(``eval.yaml``) and logged during training.
 """
 
 from __future__ import annotations
@@ -16,73 +16,52 @@ from typing import Any
 import numpy as np
 
 from .. import metrics
-from ..dynamics.plant import THETA, Z
+from ..envs.config import EnvConfig
+from ..envs.core import FleetCore
+from ..experiments.rollout import rollout
 
-__all__ = ["paper_metrics", "rollout"]
-
-Policy = Callable[[Mapping[str, np.ndarray]], Mapping[str, np.ndarray]]
+__all__ = ["paper_metrics"]
 
 
-def rollout(act: Policy, *, env_kwargs: Mapping[str, Any] | None = None,
-            seed: int = 0) -> dict[str, np.ndarray]:
-    """One episode of ``parallel_env(**env_kwargs)`` (default: the ``paper`` preset).
+class _Stateless:
+    """A plain function of the observations as a policy with ``reset()``."""
 
-    Parameters
-    ----------
-    act
-        ``{agent: obs} -> {agent: action}``, e.g. :meth:`LearnedPolicy.act`.
+    def __init__(self, fn: Callable[[np.ndarray], np.ndarray]) -> None:
+        self._fn = fn
 
-    Returns
-    -------
-    dict
-        ``t`` (T+1,) [s]; ``depth``, ``pitch``, ``rudder`` (actual, [rad]) and
-        ``desired_depth`` (T+1, N) / (T+1,); ``action`` (T, N, 1+M) as returned by
-        ``act``; ``termination_reason`` (None or a name).
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self._fn(obs)
+
+
+def paper_metrics(policy: Callable[[np.ndarray], np.ndarray], *,
+                  env_kwargs: Mapping[str, Any] | None = None, seed: int = 0) -> dict[str, Any]:
+    """One episode's metrics (plain Python) of ``policy`` on the env config ``env_kwargs``.
+
+    ``policy``: observations (1, N, obs_dim) -> actions (1, N, 1 + M); its ``reset()`` is
+    called first if it has one.  Keys: ``depth_iae`` [m s] (summed over vehicles, samples
+    t = 0, dt, ..., T), ``depth_iae_per_vehicle``, ``max_abs_rudder_deg`` (actual rudder),
+    ``max_abs_action0`` (largest |rudder action| after clipping to [-1, 1]),
+    ``final_abs_depth_error`` (per vehicle [m]), ``duration`` [s] flown, and
+    ``termination_reason``.
     """
-    from ..envs.pettingzoo_env import parallel_env
-
-    env = parallel_env(**dict(env_kwargs or {"preset": "paper"}))
-    obs, infos = env.reset(seed=seed)
-    names = env.possible_agents
-    core = env.core
-    t, depth, pitch, rudder, zd, actions = [], [], [], [], [], []
-
-    def record() -> None:
-        t.append(float(core.t[0]))
-        depth.append(core.x[0, :, Z].copy())
-        pitch.append(core.x[0, :, THETA].copy())
-        rudder.append(core.rudder[0].copy())
-        zd.append(float(core.desired()[0][0]))
-
-    record()
-    reason = None
-    while env.agents:
-        a = act(obs)
-        actions.append(np.stack([np.asarray(a[n], dtype=float) for n in names]))
-        obs, _, terms, truncs, infos = env.step(dict(a))
-        record()
-        if any(terms.values()):
-            reason = infos[names[0]]["termination_reason"]
-    env.close()
+    cfg = EnvConfig.from_kwargs(**dict(env_kwargs or {"preset": "paper"}))
+    core = FleetCore(cfg, n_worlds=1)
+    pol = policy if hasattr(policy, "reset") else _Stateless(policy)
+    ep = rollout(core, pol, np.random.default_rng(seed), seeds=[seed]).episode(0)  # type: ignore[arg-type]
+    m = metrics.episode_metrics(ep.t, ep.depth, ep.desired_depth, ep.pitch, ep.rudder,
+                                terminated=ep.termination_reason is not None, steps=ep.steps,
+                                delta_max=float(core.rudder_limit.min()))
+    err = ep.depth - ep.desired_depth[:, None]
     return {
-        "t": np.asarray(t), "depth": np.asarray(depth), "pitch": np.asarray(pitch),
-        "rudder": np.asarray(rudder), "desired_depth": np.asarray(zd),
-        "action": np.asarray(actions), "termination_reason": reason,
-    }
-
-
-def paper_metrics(act: Policy, *, env_kwargs: Mapping[str, Any] | None = None,
-                  seed: int = 0) -> dict[str, Any]:
-    """Depth IAE [m s] (sum over vehicles), per-vehicle IAE, max |rudder| [deg] etc."""
-    tr = rollout(act, env_kwargs=env_kwargs, seed=seed)
-    err = tr["depth"] - tr["desired_depth"][:, None]
-    per_vehicle = [metrics.iae(tr["t"], err[:, [i]]) for i in range(err.shape[1])]
-    return {
-        "depth_iae": float(metrics.iae(tr["t"], err)),
-        "depth_iae_per_vehicle": [float(v) for v in per_vehicle],
-        "max_abs_rudder_deg": float(np.degrees(np.abs(tr["rudder"]).max())),
-        "max_abs_action0": float(np.abs(tr["action"][..., 0]).max()),
+        "depth_iae": m["depth_iae_m_s"],
+        "depth_iae_per_vehicle": [float(metrics.iae(ep.t, err[:, [i]]))
+                                  for i in range(err.shape[1])],
+        "max_abs_rudder_deg": m["max_abs_rudder_deg"],
+        "max_abs_action0": float(np.abs(ep.command / core.rudder_limit).max()),
         "final_abs_depth_error": [float(v) for v in np.abs(err[-1])],
-        "duration": float(tr["t"][-1]),
-        "termination_reason": tr["termination_reason"],
+        "duration": float(ep.t[-1]),
+        "termination_reason": ep.termination_reason,
     }

@@ -33,7 +33,7 @@ MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.yaml"
 RUN_FILE = "run.yaml"
-_CHECKPOINT = re.compile(r"^(?P<prefix>.*)_(?P<steps>\d+)_steps\.zip$")
+CHECKPOINT_PATTERN = re.compile(r"^(?P<prefix>.*)_(?P<steps>\d+)_steps\.zip$")
 
 
 def find_run_files(path: str | Path) -> tuple[Path, Path | None, Path | None]:
@@ -52,7 +52,7 @@ def find_run_files(path: str | Path) -> tuple[Path, Path | None, Path | None]:
         config = p / CONFIG_FILE
     elif p.is_file():
         model = p
-        m = _CHECKPOINT.match(p.name)
+        m = CHECKPOINT_PATTERN.match(p.name)
         if m:
             stats = p.with_name(f"{m['prefix']}_vecnormalize_{m['steps']}_steps.pkl")
         else:

@@ -46,7 +46,7 @@ import yaml
 
 from .config import ALGOS, TrainConfig, resolve_config
 from .policy import (
-    _CHECKPOINT,
+    CHECKPOINT_PATTERN,
     CONFIG_FILE,
     MODEL_FILE,
     RUN_FILE,
@@ -156,7 +156,7 @@ def make_env(cfg: TrainConfig, seed: int | None = None):
 
 def _replay_buffer_path(model_path: Path) -> Path:
     """``<prefix>_replay_buffer_<N>_steps.pkl`` beside a checkpoint, else ``replay_buffer.pkl``."""
-    m = _CHECKPOINT.match(model_path.name)
+    m = CHECKPOINT_PATTERN.match(model_path.name)
     if m:
         return model_path.with_name(f"{m['prefix']}_replay_buffer_{m['steps']}_steps.pkl")
     return model_path.with_name(REPLAY_BUFFER_FILE)
@@ -207,15 +207,12 @@ def _paper_eval_callback(eval_freq: int, env_kwargs: Mapping[str, Any], n_envs: 
                 vn = self.model.get_vec_normalize_env()
                 policy = self.model.policy
 
-                def act(obs: Mapping[str, Any]) -> dict[str, Any]:
-                    import numpy as np
-
-                    names = list(obs)
-                    x = np.stack([obs[n] for n in names])
+                def act(obs: Any) -> Any:  # (1, N, obs_dim) -> (1, N, 1 + M), deterministic
+                    x = obs.reshape(-1, obs.shape[-1])
                     if vn is not None:
                         x = vn.normalize_obs(x)
                     a, _ = policy.predict(x, deterministic=True)
-                    return {n: a[i] for i, n in enumerate(names)}
+                    return a.reshape(obs.shape[:-1] + (-1,))
 
                 m = paper_metrics(act, env_kwargs=env_kwargs)
                 self.history.append((int(self.num_timesteps), m["depth_iae"]))
@@ -424,7 +421,7 @@ def train(
         from .evaluate import paper_metrics
         from .policy import LearnedPolicy
 
-        result_eval = paper_metrics(LearnedPolicy.load(out).act, env_kwargs=eval_kwargs)
+        result_eval = paper_metrics(LearnedPolicy.load(out), env_kwargs=eval_kwargs)
         _write_yaml(out / EVAL_FILE, {"env_kwargs": eval_kwargs, **result_eval})
     return TrainResult(out=out, model_path=model_path, num_timesteps=int(model.num_timesteps),
                        wall_time_s=round(wall_before + wall, 3), config=cfg, eval=result_eval)

@@ -34,7 +34,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from ..envs.config import EnvConfig
-from ..envs.core import TERMINATION_REASONS, FleetCore
+from ..envs.core import FleetCore
+from ..envs.task import TERMINATION_REASONS
 
 __all__ = ["SharedPolicyVecEnv"]
 

@@ -6,7 +6,7 @@ seed: 0
 n_vehicles: 5
 graph: chain
 vehicle: paper
-initial_depths: [10.0, 12.0, 8.0, 14.0, 6.0]   # [m]
+initial_depth_range: [5.0, 15.0]   # [m], drawn per vehicle at every reset
 desired_depth: 20.0
 control_dt: 0.05
 substeps: 2

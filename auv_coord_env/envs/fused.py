@@ -1,67 +1,55 @@
 """The fault-free control step of :class:`~.core.FleetCore` fused into one numba call.
 
 :class:`FusedStep` does, for all B worlds at once and in one compiled call, what
-``FleetCore.step`` does on its ideal path (no fault configured): clip the
-actions, advance the plant (``substeps`` x actuator + RK4, the arithmetic of
-:mod:`auv_coord_env.dynamics.kernel`, itself bit-identical to
-:func:`~auv_coord_env.dynamics.integrate.step`), ideal delivery
-(:meth:`~auv_coord_env.comms.SlotTable.deliver`), the observation
-(:meth:`FleetCore._encode`), the coordinated errors (``graph.neighbour_average``
-over the edge list, O(edges)), termination and the reward.  The numpy path of
-``FleetCore`` stays the reference: ``tests/test_fast_path.py`` checks that both
-give the same observations, rewards, flags and infos (to 1e-12; on x86-64 they are
-equal except for the last bits of the neighbour sums, which numpy evaluates with
-BLAS for N <= 64).
+``FleetCore.step`` does on its numpy path when no fault is configured: clip the
+actions, advance the plant (``substeps`` x actuator + RK4: the vehicle step of
+:mod:`auv_coord_env.dynamics.kernel`), ideal delivery
+(:meth:`~auv_coord_env.comms.SlotTable.deliver`), the observation, the coordinated
+errors (``graph.neighbour_average`` over the edge list, O(edges)), termination and the
+reward - the task of :mod:`.task`, whose indices, codes and cost function the
+kernels take from that module (numba compiles its module-level integers as
+constants).  The numpy path of ``FleetCore`` stays the reference:
+``tests/test_fast_path.py`` checks that both give the same observations, rewards,
+flags and infos (to 1e-12; on x86-64 they are equal except for the last bits of the
+neighbour sums, which numpy evaluates with BLAS for N <= 64).
 
 Why: on the ideal path the numpy core spends ~60 numpy calls per step (~1 us each
 whatever the array size), so one world of 3 vehicles ran at ~1,700 steps/s; the
-physics itself is ~1 us of that.  See ``benchmarks/RESULTS.md`` (profiling notes).
+physics itself is ~1 us of that.  See ``benchmarks/PROFILING.md``.
 
 The state (x, rudder, message, steps) is advanced in place; the outputs are written
 into arrays allocated fresh for every step (the shells hand them to the user, who
-may keep them); see :class:`PackedStep` for the layout.
+may keep them), the arrays of a :class:`~.results.StepResult`.
 
-numba is optional (the ``fast`` extra).  Without it :data:`NUMBA_AVAILABLE` is
-False and ``FleetCore`` takes its numpy path; ``backend="numpy"`` forces that path
-with numba installed.  The kernels are compiled on first use and cached on disk
-(``cache=True``); :func:`warmup` compiles (or loads) them and returns the seconds.
-Nothing here imports gymnasium or pettingzoo.
+numba is optional (the ``fast`` extra).  Without it ``NUMBA_AVAILABLE`` is False and
+``FleetCore`` takes its numpy path; ``backend="numpy"`` forces that path with numba
+installed.  The kernels are compiled on first use and cached on disk (``cache=True``;
+numba's cache does not notice a change of :mod:`.task` alone - a changed constant
+there needs the cache cleared, which the backend-equality tests would catch);
+:func:`warmup` compiles (or loads) them and returns the seconds.  Nothing here
+imports gymnasium or pettingzoo.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from ..comms import SlotTable
 from ..dynamics import kernel as _plant_kernel
 from ..dynamics.kernel import NUMBA_AVAILABLE, PARALLEL_THRESHOLD, pack
-from .config import REWARD_TERMS
+from ..dynamics.plant import THETA, PlantCoefficients, Q, U, W, X, Z
+from ..graph import EdgeList
+from . import task as T
+from .results import StepResult
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .core import FleetCore
-
-__all__ = [
-    "BACKENDS",
-    "NUMBA_AVAILABLE",
-    "OUT_ROWS",
-    "FusedStep",
-    "PackedStep",
-    "resolve_backend",
-    "warmup",
-]
+__all__ = ["BACKENDS", "FusedStep", "resolve_backend", "warmup"]
 
 #: Values of ``FleetCore(backend=...)``: ``"auto"`` (numba when installed and no
 #: fault is configured), ``"numba"`` (ImportError without numba) or ``"numpy"``.
 BACKENDS = ("auto", "numba", "numpy")
-
-#: Rows of :attr:`PackedStep.table`, each (B, N): the reward after team mixing, the
-#: individual reward, the signed weighted reward terms (``REWARD_TERMS`` order) and
-#: the coordinated errors of the true states.
-OUT_ROWS: tuple[str, ...] = ("reward", "individual", *REWARD_TERMS, "z_tilde", "pitch_error")
-_REWARD, _INDIVIDUAL, _T_DEPTH, _T_PITCH, _T_EFFORT, _T_TERM, _ZT, _PE = range(len(OUT_ROWS))
 
 # Positions in the float parameter vector ``fpar`` and the int vector ``ipar``
 # (one array each, so that the compiled call takes few arguments: numba's
@@ -81,6 +69,14 @@ _I_PARTS = ("src", "edge_src", "edge_start", "ipar")
  _P_EDGE_SRC, _P_EDGE_START, _P_IPAR) = range(len(_F_PARTS) + len(_I_PARTS))
 _HEADER = 4 * (len(_F_PARTS) + len(_I_PARTS))
 
+# The task's constants as the kernels read them (module globals: compile-time constants).
+_OBS_START = T.OBS_SLOTS_START
+_SLOT_BASE = T.SLOT_MESSAGE
+_ROWS = len(T.RESULT_ROWS)
+_NONE, _MAX_PITCH, _MAX_DEPTH, _SURFACE, _NON_FINITE = (
+    int(T.Termination.NONE), int(T.Termination.MAX_PITCH), int(T.Termination.MAX_DEPTH),
+    int(T.Termination.SURFACE), int(T.Termination.NON_FINITE))
+
 
 def _pack_constants(floats: tuple[np.ndarray, ...], ints: tuple[np.ndarray, ...]
                     ) -> tuple[np.ndarray, np.ndarray]:
@@ -99,39 +95,6 @@ def _pack_constants(floats: tuple[np.ndarray, ...], ints: tuple[np.ndarray, ...]
     iconst = np.concatenate([np.array(header, dtype=np.int64),
                              *(np.ravel(a).astype(np.int64) for a in ints)])
     return fconst, iconst
-
-# Plant state indices (auv_coord_env.dynamics.plant: U, W, Q, X, Z, THETA).
-_U, _W, _Q, _X, _Z, _TH = range(6)
-
-
-class PackedStep(NamedTuple):
-    """Everything one step returns, in a few fresh arrays (no views of each other).
-
-    ``obs`` (B, N, obs_dim); ``table`` (len(OUT_ROWS), B, N) float64, rows named by
-    :data:`OUT_ROWS`; ``clock`` (2, B): t [s] and z_d [m]; ``reason`` (B,) int8 code
-    into :data:`~.core.TERMINATION_REASONS`; ``done`` (2, B) bool: terminated,
-    truncated.
-    """
-
-    obs: np.ndarray
-    table: np.ndarray
-    clock: np.ndarray
-    reason: np.ndarray
-    done: np.ndarray
-
-
-def _check_layout(L: object) -> None:
-    """The kernels write the observation at fixed indices (``_observe_world``): refuse a
-    layout that differs from them (``ObservationLayout`` stays the one definition)."""
-    own = ("DEPTH", "PITCH", "PITCH_RATE", "HEAVE", "SURGE", "LEADER_CONNECTED",
-           "LEADER_WEIGHT", "DESIRED_DEPTH", "DESIRED_DEPTH_RATE")
-    slot = ("SLOT_VALID", "SLOT_WEIGHT", "SLOT_AGE", "SLOT_DEPTH", "SLOT_DEPTH_RATE",
-            "SLOT_PITCH", "SLOT_PITCH_RATE", "SLOT_MESSAGE")
-    if (tuple(getattr(L, n) for n in own) != tuple(range(9)) or L.SLOTS_START != 9  # type: ignore[attr-defined]
-            or tuple(getattr(L, n) for n in slot) != tuple(range(8))
-            or L.SLOT_BASE_DIM != 7):  # type: ignore[attr-defined]
-        raise RuntimeError("fast_step: ObservationLayout changed; update _observe_world's "
-                           "indices (or use backend='numpy')")
 
 
 def resolve_backend(backend: str, faulty: bool) -> str:
@@ -154,51 +117,71 @@ def resolve_backend(backend: str, faulty: bool) -> str:
 
 
 class FusedStep:
-    """The constants of one fault-free :class:`~.core.FleetCore`, packed for the kernel.
+    """The constants of one fault-free fleet task, packed for the kernels.
 
-    Built from the core (its plant, slot table, graph, schedule table, reward
-    weights and limits); the core's state arrays are passed per call.
-    ``parallel``: None chooses the ``prange``-over-worlds kernel from
-    ``B * N >= PARALLEL_THRESHOLD`` vehicles (as the plant kernel), a bool forces it.
+    Parameters
+    ----------
+    plant
+        The plant coefficients (one model, or one per vehicle / world and vehicle).
+    slots
+        The ideal slot table of the graph.
+    edges
+        The graph's edge list (:attr:`~auv_coord_env.graph.CommGraph.edges`).
+    leader_connected, rudder_limit
+        Per vehicle (N,): the "hears v0" flag and the rudder limit [rad].
+    schedule
+        (2, E + 1): z_d [m] and dz_d/dt [m/s] at every step index 0..E.
+    params
+        The task's limits, scales and weights.
+    dt, substeps
+        Control step [s] and RK4 steps per control step.
+    n_worlds
+        B.
+    parallel
+        None chooses the ``prange``-over-worlds kernel from ``B * N >=
+        PARALLEL_THRESHOLD`` vehicles (as the plant kernel), a bool forces it.
+
+    The state arrays are passed per call.
     """
 
-    def __init__(self, core: FleetCore, parallel: bool | None = None) -> None:
+    def __init__(self, *, plant: PlantCoefficients, slots: SlotTable, edges: EdgeList,
+                 leader_connected: np.ndarray, rudder_limit: np.ndarray,
+                 schedule: np.ndarray, params: T.TaskParams, dt: float, substeps: int,
+                 n_worlds: int, message_dim: int, parallel: bool | None = None) -> None:
         if not NUMBA_AVAILABLE:  # pragma: no cover - guarded by resolve_backend
             raise ImportError("FusedStep needs numba")
-        _check_layout(core.layout)
-        B, N = core.n_worlds, core.n_vehicles
-        cfg = core.config
+        N = slots.source.shape[0]
+        B = int(n_worlds)
         self.n_worlds, self.n_vehicles = B, N
-        self.obs_dim = core.layout.obs_dim
-        self.message_dim = core.message_dim
-        self.params = core.plant
-        self._packed = pack(core.plant, (B, N))
-        slots = core.slots
+        self.obs_dim = T.ObservationLayout(slots.n_slots, message_dim).obs_dim
+        self.params = plant
+        self._packed = pack(plant, (B, N))
         self.src = np.ascontiguousarray(slots.source, dtype=np.int64)  # (N, K), -1 padding
         self.slot_weight = np.ascontiguousarray(slots.weight, dtype=np.float64)  # (N, K)
         # per vehicle: a_i0, "hears v0" flag, rudder limit
         self.vehicle = np.ascontiguousarray(np.stack([
             np.broadcast_to(slots.leader_weight, (N,)),
-            np.broadcast_to(core.leader_connected, (N,)),
-            np.broadcast_to(core.rudder_limit, (N,)),
+            np.broadcast_to(leader_connected, (N,)),
+            np.broadcast_to(rudder_limit, (N,)),
         ]), dtype=np.float64)
-        # the base graph's edges j -> i, sorted by receiver (CSR); node 0 is v0
-        src, dst, weight = core.graph.edges
+        # the graph's edges j -> i, sorted by receiver (CSR); node 0 is v0
+        src, dst, weight = edges
         self.edge_src = np.ascontiguousarray(src, dtype=np.int64)
         self.edge_weight = np.ascontiguousarray(weight, dtype=np.float64)
         self.edge_start = np.ascontiguousarray(
             np.searchsorted(dst, np.arange(1, N + 2)), dtype=np.int64)
-        self.schedule = np.ascontiguousarray(np.stack([core._zd, core._zd_rate]))  # (2, E+1)
-        w = core._w
+        self.schedule = np.ascontiguousarray(schedule, dtype=np.float64)  # (2, E + 1)
+        episode_steps = self.schedule.shape[1] - 1
+        w = params.weights
         fpar = np.array([
-            core.dt / core.substeps, core.dt, w["depth"], w["pitch"], w["effort"],
-            w["termination"], core._team, cfg.depth_error_scale, cfg.pitch_error_scale,
-            cfg.max_depth, cfg.max_pitch,
+            dt / substeps, dt, w.depth, w.pitch, w.effort, w.termination, params.team,
+            params.depth_error_scale, params.pitch_error_scale, params.max_depth,
+            params.max_pitch,
         ], dtype=np.float64)
-        ipar = np.array([core.substeps, core.episode_steps, int(self._packed.rate_limited), 0,
-                         1], dtype=np.int64)
+        ipar = np.array([substeps, episode_steps, int(self._packed.rate_limited), 0, 1],
+                        dtype=np.int64)
         self._pack(fpar, ipar)
-        self._shapes = ((B, N, self.obs_dim), (len(OUT_ROWS), B, N), (2, B), B)
+        self._shapes = ((B, N, self.obs_dim), (_ROWS, B, N), (2, B), B)
         self.parallel = parallel  # binds the kernel
 
     def _pack(self, fpar: np.ndarray, ipar: np.ndarray) -> None:
@@ -242,20 +225,24 @@ class FusedStep:
         self.ipar[_I_PARALLEL] = int(self._use_parallel)
         self._bind()
 
+    @property
+    def kernel_name(self) -> str:
+        """``"parallel"`` or ``"serial"``: the kernel the current setting binds."""
+        return "parallel" if self._use_parallel else "serial"
+
     def step(self, x: np.ndarray, rudder: np.ndarray, message: np.ndarray, steps: np.ndarray,
-             actions: np.ndarray, params: object, check_finite: bool
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+             actions: np.ndarray, params: PlantCoefficients, check_finite: bool
+             ) -> tuple[StepResult, int]:
         """One control step of every world, the state updated **in place**.
 
         ``x`` (B, N, 6), ``rudder`` (B, N), ``message`` (B, N, M) float64 and ``steps``
         (B,) int64, all C-contiguous: the core's state, advanced in place (as
         ``FleetCore.step`` advances it); ``actions`` (B, N, 1 + M) float64, C order
         (clipped here); ``params`` the core's current plant coefficients (repacked if
-        they changed).  Returns the fields of a :class:`PackedStep` (obs, table,
-        clock, reason, done; fresh arrays) and the number of vehicles with a
-        non-finite action.  With ``check_finite`` and such an action nothing is
-        changed (the outputs are then meaningless); without, the step treats them
-        as numpy does (the state turns non-finite).
+        they changed).  Returns the :class:`StepResult` (fresh arrays) and the number
+        of vehicles with a non-finite action.  With ``check_finite`` and such an action
+        nothing is changed (the result is then meaningless); without, the step treats
+        them as numpy does (the state turns non-finite).
         """
         if params is not self.params:
             self.params, self._packed = params, pack(params, (self.n_worlds, self.n_vehicles))
@@ -277,27 +264,31 @@ class FusedStep:
                              obs, table, clock, reason, done)
             finally:
                 self.ipar[_I_CHECK] = 1
-        return obs, table, clock, reason, done, n_bad
+        return StepResult(obs, table, clock, reason, done), n_bad
 
-    def observe(self, x: np.ndarray, message: np.ndarray, steps: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Observation (B, N, obs_dim), coordinated errors (2, B, N) and clock (2, B) of
-        the current state (no side effects): what ``FleetCore.snapshot`` computes."""
+    def observe(self, x: np.ndarray, message: np.ndarray, steps: np.ndarray) -> StepResult:
+        """The neutral result of the current state (no side effects): what
+        ``FleetCore.snapshot`` computes."""
         B, N = self.n_worlds, self.n_vehicles
         obs = np.empty((B, N, self.obs_dim))
         errors = np.empty((2, B, N))
         clock = np.empty((2, B))
         _observe_all(x, message, steps, self._fconst, self._iconst, obs, errors, clock)
-        return obs, errors, clock
+        return StepResult.neutral(obs, errors, clock)
 
     def observe_into(self, x: np.ndarray, message: np.ndarray, steps: np.ndarray,
-                     worlds: np.ndarray, obs: np.ndarray, z_tilde: np.ndarray,
-                     pitch_error: np.ndarray, t: np.ndarray, desired_depth: np.ndarray
-                     ) -> None:
-        """:meth:`observe` for the worlds ``worlds`` (int indices) only, written in place
-        into the given (B, N, obs_dim), (B, N), (B, N), (B,), (B,) arrays (an autoreset)."""
-        _observe_some(x, message, steps, np.ascontiguousarray(worlds, dtype=np.int64),
-                      self._fconst, self._iconst, obs, z_tilde, pitch_error, t, desired_depth)
+                     worlds: np.ndarray, result: StepResult) -> None:
+        """Autoreset: the worlds ``worlds`` (int indices) of ``result`` take the
+        observation, errors and clock of the current state and a neutral outcome, in
+        place (the other worlds are not observed)."""
+        idx = np.ascontiguousarray(worlds, dtype=np.int64)
+        table = result.table
+        _observe_some(x, message, steps, idx, self._fconst, self._iconst, result.obs,
+                      table[T.ROW_Z_TILDE], table[T.ROW_PITCH_ERROR], result.clock[0],
+                      result.clock[1])
+        table[:T.ROWS_OUTCOME_END, idx] = 0.0
+        result.done[:, idx] = False
+        result.reason[idx] = 0
 
 
 # ------------------------------------------------------------------------ the kernels
@@ -308,6 +299,7 @@ if NUMBA_AVAILABLE:
     _advance_chunk = _plant_kernel._advance_chunk  # ... and its chunked form
     _CHUNK = _plant_kernel.CHUNK
     _CHUNK_MIN = _plant_kernel.CHUNK_MIN
+    _cost = njit(cache=True, inline="always")(T.saturating_cost)  # the task's cost, jitted
 
     @njit(cache=True, inline="always")
     def _finite0(v):  # pragma: no cover
@@ -320,54 +312,52 @@ if NUMBA_AVAILABLE:
         """World ``b``: observation, z_tilde and pitch error of the state ``x``.
 
         ``x`` is the flat state (B * N, 6); ``errors`` (2, B, N) receives z_tilde and
-        the pitch error.  Mirrors ``SlotTable.deliver`` + ``FleetCore._encode``
-        (padding slots hold ``value * 0.0``, as the numpy mask product) and
-        ``graph.neighbour_average``.  ``dr`` is scratch of length N (the depth
-        rates, eq. (8)).  No array views are made per world or vehicle: at
-        B = 1024 worlds of 3 they cost more than the arithmetic.
+        the pitch error.  Mirrors ``SlotTable.deliver`` + ``ObservationLayout.encode``
+        (padding slots are +0.0) and ``graph.neighbour_average``.  ``dr`` is scratch of
+        length N (the depth rates, eq. (8)).  No array views are made per world or
+        vehicle: at B = 1024 worlds of 3 they cost more than the arithmetic.
         """
         N = obs.shape[1]
         i0 = b * N
         K = src.shape[1]
         M = message.shape[2]
-        S = 7 + M
+        S = _SLOT_BASE + M
         for j in range(N):
-            th = x[i0 + j, _TH]
-            dr[j] = -x[i0 + j, _U] * math.sin(th) + x[i0 + j, _W] * math.cos(th)
+            th = x[i0 + j, THETA]
+            dr[j] = -x[i0 + j, U] * math.sin(th) + x[i0 + j, W] * math.cos(th)
         for j in range(N):
             i = i0 + j
-            obs[b, j, 0] = _finite0(x[i, _Z])
-            obs[b, j, 1] = _finite0(x[i, _TH])
-            obs[b, j, 2] = _finite0(x[i, _Q])
-            obs[b, j, 3] = _finite0(x[i, _W])
-            obs[b, j, 4] = _finite0(x[i, _U])
+            obs[b, j, T.OBS_DEPTH] = _finite0(x[i, Z])
+            obs[b, j, T.OBS_PITCH] = _finite0(x[i, THETA])
+            obs[b, j, T.OBS_PITCH_RATE] = _finite0(x[i, Q])
+            obs[b, j, T.OBS_HEAVE] = _finite0(x[i, W])
+            obs[b, j, T.OBS_SURGE] = _finite0(x[i, U])
             lw = vehicle[0, j]
-            obs[b, j, 5] = vehicle[1, j]
-            obs[b, j, 6] = lw
+            obs[b, j, T.OBS_LEADER_CONNECTED] = vehicle[1, j]
+            obs[b, j, T.OBS_LEADER_WEIGHT] = lw
             if lw > 0.0:
-                obs[b, j, 7] = _finite0(zd)
-                obs[b, j, 8] = _finite0(zd_rate)
+                obs[b, j, T.OBS_DESIRED_DEPTH] = _finite0(zd)
+                obs[b, j, T.OBS_DESIRED_DEPTH_RATE] = _finite0(zd_rate)
             else:
-                obs[b, j, 7] = 0.0
-                obs[b, j, 8] = 0.0
+                obs[b, j, T.OBS_DESIRED_DEPTH] = 0.0
+                obs[b, j, T.OBS_DESIRED_DEPTH_RATE] = 0.0
             for k in range(K):
                 s = src[j, k]
-                base = 9 + k * S
+                base = _OBS_START + k * S
+                obs[b, j, base + T.SLOT_WEIGHT] = slot_weight[j, k]
+                obs[b, j, base + T.SLOT_AGE] = 0.0
                 if s >= 0:
-                    mask = 1.0
-                    obs[b, j, base] = 1.0
-                else:
-                    s = 0
-                    mask = 0.0
-                    obs[b, j, base] = 0.0
-                obs[b, j, base + 1] = slot_weight[j, k]
-                obs[b, j, base + 2] = 0.0
-                obs[b, j, base + 3] = _finite0(x[i0 + s, _Z] * mask)
-                obs[b, j, base + 4] = _finite0(dr[s] * mask)
-                obs[b, j, base + 5] = _finite0(x[i0 + s, _TH] * mask)
-                obs[b, j, base + 6] = _finite0(x[i0 + s, _Q] * mask)
-                for m in range(M):
-                    obs[b, j, base + 7 + m] = _finite0(message[b, s, m] * mask)
+                    obs[b, j, base + T.SLOT_VALID] = 1.0
+                    obs[b, j, base + T.SLOT_DEPTH] = _finite0(x[i0 + s, Z])
+                    obs[b, j, base + T.SLOT_DEPTH_RATE] = _finite0(dr[s])
+                    obs[b, j, base + T.SLOT_PITCH] = _finite0(x[i0 + s, THETA])
+                    obs[b, j, base + T.SLOT_PITCH_RATE] = _finite0(x[i0 + s, Q])
+                    for m in range(M):
+                        obs[b, j, base + T.SLOT_MESSAGE + m] = _finite0(message[b, s, m])
+                else:  # padding: exactly +0.0, nothing of another vehicle leaks
+                    obs[b, j, base + T.SLOT_VALID] = 0.0
+                    for f in range(T.SLOT_DEPTH, S):
+                        obs[b, j, base + f] = 0.0
         # e = theta - A theta (eq. (31)), z_tilde = z - A z (eq. (15)); v0: z_d, pitch 0
         # (every vehicle has an in-edge; summed in edge order from the first term, as
         # the sparse numpy path's reduceat)
@@ -381,16 +371,16 @@ if NUMBA_AVAILABLE:
                     cz = zd * w
                     ct = 0.0 * w
                 else:
-                    cz = x[i0 + s - 1, _Z] * w
-                    ct = x[i0 + s - 1, _TH] * w
+                    cz = x[i0 + s - 1, Z] * w
+                    ct = x[i0 + s - 1, THETA] * w
                 if e == edge_start[j]:
                     z_ref = cz
                     th_ref = ct
                 else:
                     z_ref += cz
                     th_ref += ct
-            errors[0, b, j] = x[i0 + j, _Z] - z_ref
-            errors[1, b, j] = x[i0 + j, _TH] - th_ref
+            errors[0, b, j] = x[i0 + j, Z] - z_ref
+            errors[1, b, j] = x[i0 + j, THETA] - th_ref
 
     @njit(cache=True, inline="always")
     def _unpack(fconst, iconst):  # pragma: no cover
@@ -458,7 +448,8 @@ if NUMBA_AVAILABLE:
                                  edge_start, schedule, fpar, ipar, xo, msg_out, obs, table,
                                  clock, dr):  # pragma: no cover
         """World ``b`` after the plant: its step count, clock, observation and coordinated
-        errors (rows _ZT, _PE of ``table``).  ``xo`` the flat new states (B * N, 6)."""
+        errors (rows ROW_Z_TILDE, ROW_PITCH_ERROR of ``table``).  ``xo`` the flat new
+        states (B * N, 6)."""
         k = steps[b] + 1
         steps[b] = k
         k = min(k, ipar[_I_EPISODE])  # a finished world may be stepped once
@@ -466,13 +457,14 @@ if NUMBA_AVAILABLE:
         clock[0, b] = steps[b] * fpar[_F_DT]
         clock[1, b] = zd
         _observe_world(b, xo, msg_out, zd, schedule[1, k], src, slot_weight, vehicle,
-                       edge_src, edge_weight, edge_start, obs, table[_ZT:], dr)
+                       edge_src, edge_weight, edge_start, obs, table[T.ROW_Z_TILDE:], dr)
 
     @njit(cache=True, inline="always")
     def _outcome_world(b, steps, vehicle, fpar, ipar, xo, ro, table, reason,
                        done):  # pragma: no cover
-        """World ``b`` after :func:`_clock_and_observe_world`: termination and reward (see
-        ``FleetCore.step``).  ``ro`` the flat new rudders (B * N,).
+        """World ``b`` after :func:`_clock_and_observe_world`: termination and reward
+        (:func:`.task.termination_codes`, :func:`.task.write_rewards`).  ``ro`` the flat
+        new rudders (B * N,).
 
         Kept out of the observation's loop over worlds: one loop doing both ran the
         observation ~3.5x slower at B = 1,024 (275 -> 95 us for both parts, measured;
@@ -480,25 +472,23 @@ if NUMBA_AVAILABLE:
         N = table.shape[2]
         i0 = b * N
         E = ipar[_I_EPISODE]
-        # termination (codes of core.TERMINATION_REASONS, the largest wins)
-        code = 0
+        code = _NONE  # the largest code that holds
         for j in range(N):
             i = i0 + j
-            if abs(xo[i, _TH]) > fpar[_F_MAXP]:
-                code = max(code, 1)
-            z = xo[i, _Z]
+            if abs(xo[i, THETA]) > fpar[_F_MAXP]:
+                code = max(code, _MAX_PITCH)
+            z = xo[i, Z]
             if z > fpar[_F_MAXD]:
-                code = max(code, 2)
+                code = max(code, _MAX_DEPTH)
             if z < 0.0:
-                code = max(code, 3)
+                code = max(code, _SURFACE)
             for c in range(6):
                 if not math.isfinite(xo[i, c]):
-                    code = 4
+                    code = _NON_FINITE
         reason[b] = code
-        terminated = code != 0
+        terminated = code != _NONE
         done[0, b] = terminated
         done[1, b] = (steps[b] >= E) and not terminated
-        # reward: -w c(y) per term, c(y) = y / (1 + y) as 1 - 1 / (1 + y), fmin(., 1)
         wd = -fpar[_F_WD]
         wp = -fpar[_F_WP]
         we = -fpar[_F_WE]
@@ -507,33 +497,30 @@ if NUMBA_AVAILABLE:
         ps = fpar[_F_PSCALE]
         total = 0.0
         for j in range(N):
-            v = table[_ZT, b, j] / ds
-            cz = 1.0 - 1.0 / (1.0 + v * v)
-            if not cz < 1.0:  # fmin(cz, 1): NaN -> 1
-                cz = 1.0
-            v = table[_PE, b, j] / ps
-            cp = 1.0 - 1.0 / (1.0 + v * v)
-            if not cp < 1.0:
-                cp = 1.0
+            v = table[T.ROW_Z_TILDE, b, j] / ds
+            cz = _cost(v * v)
+            v = table[T.ROW_PITCH_ERROR, b, j] / ps
+            cp = _cost(v * v)
             v = ro[i0 + j] / vehicle[2, j]
             td = wd * cz + 0.0
             tp = wp * cp + 0.0
             te = we * (v * v) + 0.0
-            table[_T_DEPTH, b, j] = td
-            table[_T_PITCH, b, j] = tp
-            table[_T_EFFORT, b, j] = te
-            table[_T_TERM, b, j] = wt
+            table[T.ROW_TERM_DEPTH, b, j] = td
+            table[T.ROW_TERM_PITCH, b, j] = tp
+            table[T.ROW_TERM_EFFORT, b, j] = te
+            table[T.ROW_TERM_TERMINATION, b, j] = wt
             ind = td + tp + te + wt
-            table[_INDIVIDUAL, b, j] = ind
+            table[T.ROW_INDIVIDUAL, b, j] = ind
             total += ind
         team = fpar[_F_TEAM]
         if team == 0.0:
             for j in range(N):
-                table[_REWARD, b, j] = table[_INDIVIDUAL, b, j]
+                table[T.ROW_REWARD, b, j] = table[T.ROW_INDIVIDUAL, b, j]
         else:
             mean = total / N
             for j in range(N):
-                table[_REWARD, b, j] = (1.0 - team) * table[_INDIVIDUAL, b, j] + team * mean
+                table[T.ROW_REWARD, b, j] = ((1.0 - team) * table[T.ROW_INDIVIDUAL, b, j]
+                                             + team * mean)
 
     # The step kernels advance x, rudder and message in place: every vehicle's (or
     # chunk's) state is read before it is written, and a world's observation reads the
@@ -666,13 +653,25 @@ def warmup(parallel: bool = False) -> float:
     """
     if not NUMBA_AVAILABLE:
         raise ImportError("numba is not installed")
-    from .config import EnvConfig
-    from .core import FleetCore
+    from ..dynamics.plant import coefficients, level_flight_state
+    from ..dynamics.vehicle import PAPER_AUV
+    from ..graph import figure1
 
     start = time.perf_counter()
-    core = FleetCore(EnvConfig.from_kwargs(preset="paper"), n_worlds=2, backend="numba")
-    core.reset(None)
+    graph = figure1()
+    B, N, M = 2, graph.n_vehicles, 2
+    params = T.TaskParams(max_depth=100.0, max_pitch=1.0, depth_error_scale=5.0,
+                          pitch_error_scale=0.05, weights=T.RewardWeights(), team=0.0)
+    plant = coefficients(PAPER_AUV)
+    fused = FusedStep(plant=plant, slots=SlotTable.from_graph(graph), edges=graph.edges,
+                      leader_connected=graph.leader_connected.astype(float),
+                      rudder_limit=np.full(N, PAPER_AUV.rudder_limit),
+                      schedule=np.full((2, 3), 20.0), params=params, dt=0.05, substeps=2,
+                      n_worlds=B, message_dim=M)
+    x = level_flight_state((B, N), PAPER_AUV.cruise_speed, 10.0)
+    state = (np.zeros((B, N)), np.zeros((B, N, M)), np.zeros(B, dtype=np.int64))
+    fused.observe(x, state[1], state[2])
     for use_parallel in (False, True) if parallel else (False,):
-        core._fused.parallel = use_parallel  # type: ignore[union-attr]
-        core.step(np.zeros((2, core.n_vehicles, core.action_dim)))
+        fused.parallel = use_parallel
+        fused.step(x, *state, np.zeros((B, N, 1 + M)), plant, True)
     return time.perf_counter() - start

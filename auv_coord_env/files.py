@@ -1,0 +1,210 @@
+"""Reading the project's files: YAML, the shipped data, scenario files (the bottom layer).
+
+* :func:`yaml_load`: ``yaml.safe_load`` with YAML 1.2 floats (``3e-4``) that refuses a
+  duplicate key (PyYAML would silently keep the last one).
+* :func:`shipped_path`: a file shipped with the package (scenarios, hyperparameters,
+  models), wherever the package is installed.
+* :func:`read_scenario`: a scenario file as plain data - its descriptive keys
+  (``name``, ``description``, ``seed``, ``autopilot_model``) and its environment keys,
+  not yet validated against the environment's configuration
+  (:func:`auv_coord_env.envs.config.load_scenario` does that).
+
+Nothing here imports the environment layer.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "METADATA_KEYS",
+    "SCENARIO_SUFFIXES",
+    "ScenarioFile",
+    "list_scenarios",
+    "read_scenario",
+    "scenario_dir",
+    "scenario_path",
+    "shipped_path",
+    "yaml_load",
+]
+
+# --------------------------------------------------------------------------- YAML
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads ``3e-4`` and ``1.0e6`` as floats (YAML 1.2; PyYAML's YAML 1.1
+    resolver keeps them as strings) and raises on a duplicate mapping key."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                mark = key_node.start_mark
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (line {mark.line + 1}); each key may "
+                    "appear once", mark)
+            seen[key] = True
+        return super().construct_mapping(node, deep=deep)
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)?
+                |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                |[-+]?\.(?:inf|Inf|INF)
+                |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def yaml_load(text_or_stream: Any) -> Any:
+    """``yaml.safe_load`` with YAML 1.2 floats; a duplicate key raises ``yaml.YAMLError``."""
+    return yaml.load(text_or_stream, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+
+
+# ------------------------------------------------------------------ shipped data
+_ROOT = Path(__file__).resolve().parent.parent
+
+
+def shipped_path(*parts: str) -> Path:
+    """A file or folder shipped with the project, e.g. ``shipped_path("configs", "ppo.yaml")``
+    (``configs/`` and ``baselines/models/`` of the source tree)."""
+    return _ROOT.joinpath(*parts)
+
+
+# ------------------------------------------------------------------ scenario files
+#: Descriptive keys of a scenario file that are not environment keys.
+METADATA_KEYS = ("name", "description", "seed", "autopilot_model")
+
+#: Suffixes of scenario files: YAML, or JSON for ``.json``.
+SCENARIO_SUFFIXES = (".yaml", ".yml", ".json")
+
+
+def scenario_dir() -> Path:
+    """The shipped scenario files' folder (``configs/scenarios/``)."""
+    return shipped_path("configs", "scenarios")
+
+
+def list_scenarios() -> list[str]:
+    """Names of the shipped scenarios (files in :func:`scenario_dir`)."""
+    d = scenario_dir()
+    if not d.is_dir():
+        return []
+    return sorted(p.stem for p in d.glob("*.yaml"))
+
+
+def scenario_path(spec: str | PathLike) -> Path:
+    """The file of ``spec``: an existing path, or the name of a shipped scenario."""
+    if not isinstance(spec, (str, PathLike)):
+        raise TypeError(f"scenario: expected a file path or a scenario name, got {spec!r}")
+    path = Path(spec)
+    if path.is_dir():
+        raise IsADirectoryError(f"scenario: {str(spec)!r} is a directory, expected a YAML or "
+                                f"JSON file or a shipped scenario name {list_scenarios()}")
+    if path.exists():
+        return path
+    if path.suffix or path.parent != Path("."):
+        raise FileNotFoundError(f"scenario: no file {str(spec)!r}; shipped scenarios: "
+                                f"{list_scenarios()}")
+    shipped = scenario_dir() / f"{spec}.yaml"
+    if shipped.exists():
+        return shipped
+    raise FileNotFoundError(
+        f"scenario: no file {str(spec)!r} and no shipped scenario of that name; shipped: "
+        f"{list_scenarios()}"
+    )
+
+
+@dataclass(frozen=True)
+class ScenarioFile:
+    """A scenario file as read: descriptive keys and environment keys (not validated).
+
+    ``path``; ``name`` (default: the file's stem); ``description``; ``seed`` (the default
+    seed of ``auv-coord simulate``, None if not given); ``autopilot_model`` (the vehicle
+    preset the scripted autopilots assume, None: the config's own vehicle); ``keys``
+    (read-only mapping of the environment keys as written).
+    """
+
+    path: Path
+    name: str
+    description: str
+    seed: int | None
+    autopilot_model: str | None
+    keys: Mapping[str, Any] = field(repr=False)
+
+
+def _read_mapping(path: Path) -> dict[str, Any]:
+    if path.suffix.lower() not in SCENARIO_SUFFIXES:
+        raise ValueError(f"scenario: {path}: expected a YAML or JSON file (suffix one of "
+                         f"{list(SCENARIO_SUFFIXES)}), got suffix {path.suffix!r}")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not valid UTF-8 text ({exc})") from None
+    json_file = path.suffix.lower() == ".json"
+    try:
+        data = json.loads(text, object_pairs_hook=_unique_pairs) if json_file \
+            else yaml_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError, ValueError) as exc:
+        kind = "JSON" if json_file else "YAML"
+        raise ValueError(f"{path}: not valid {kind} ({exc})") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise TypeError(
+            f"{path}: a scenario file must hold a mapping of config keys, got "
+            f"{type(data).__name__}"
+        )
+    return data
+
+
+def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}; each key may appear once")
+        out[key] = value
+    return out
+
+
+#: Keys that make no sense inside a scenario file, and why.
+FORBIDDEN_KEYS: dict[str, str] = {
+    "preset": "a scenario file starts from the defaults (the paper's setup); write its keys "
+              "out instead",
+    "scenario": "scenario files do not nest",
+}
+
+
+def read_scenario(spec: str | PathLike) -> ScenarioFile:
+    """Read a scenario file (a path, or the name of a shipped scenario).
+
+    Raises ``FileNotFoundError`` (no such file), ``ValueError`` (not UTF-8, not valid
+    YAML / JSON, a duplicate key, a bad ``seed``) or ``TypeError`` (not a mapping, a
+    forbidden key, a descriptive key of the wrong type); every message starts with the
+    file name.  The environment keys are validated by the config layer.
+    """
+    path = scenario_path(spec)
+    data = _read_mapping(path)
+    for key, why in FORBIDDEN_KEYS.items():
+        if key in data:
+            raise TypeError(f"{path}: key {key!r} is not allowed in a scenario file ({why})")
+    meta = {k: data.pop(k) for k in METADATA_KEYS if k in data}
+    for key in ("name", "description", "autopilot_model"):
+        if key in meta and not isinstance(meta[key], str):
+            raise TypeError(f"{path}: {key}: expected a string, got {meta[key]!r}")
+    seed = meta.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ValueError(f"{path}: seed: must be an integer >= 0 or null, got {seed!r}")
+    return ScenarioFile(
+        path=path, name=meta.get("name", path.stem), description=meta.get("description", ""),
+        seed=seed, autopilot_model=meta.get("autopilot_model"),
+        keys=MappingProxyType(data),
+    )
