@@ -287,3 +287,33 @@ def test_topology_edits_round_trip_through_to_dict_and_pickle(edited_chain5):
         [10.0, _edited(cfg)], [20.0, star(5).adjacency.tolist()]])
     assert absolute == cfg and hash(absolute) == hash(cfg)
     assert absolute.to_dict()["topology"]["schedule"][0][1] == _edited(cfg).tolist()
+
+
+def test_n_slots_fixes_the_layout_and_pads_with_zeros():
+    base = FleetCore(EnvConfig.from_kwargs(preset="paper"))
+    wide = FleetCore(EnvConfig.from_kwargs(preset="paper", n_slots=4))
+    assert base.layout.n_slots == 2 and wide.layout == ObservationLayout(4, 2)
+    a, b = base.reset(None).obs, wide.reset(None).obs
+    np.testing.assert_array_equal(b[..., :a.shape[-1]], a)  # the same slots first ...
+    pad = b[..., a.shape[-1]:]
+    assert pad.size and not pad.any() and not np.signbit(pad).any()  # ... then +0.0 padding
+    # the topology's graphs count: chain5_faults' schedule keeps in-degree 1
+    assert EnvConfig.from_kwargs(scenario="chain5_faults").slots_needed == 1
+    with pytest.raises(ValueError, match=r"n_slots: .* hears 3 follower vehicles.*n_slots >= 3"):
+        EnvConfig.from_kwargs(scenario="cycles20", n_slots=2)
+    with pytest.raises(TypeError, match="n_slots"):
+        EnvConfig.from_kwargs(n_slots=2.5)
+
+
+def test_scripted_policy_flies_the_same_with_padded_slots():
+    from baselines import make_policy
+
+    trajs = []
+    for k in (None, 5):
+        core = FleetCore(EnvConfig.from_kwargs(preset="chain5", n_slots=k, episode_steps=200))
+        pol = make_policy("asmc-bl", core)
+        res = core.reset(np.random.default_rng(0))
+        for _ in range(200):
+            res = core.step(pol(res.obs))
+        trajs.append(core.x.copy())
+    np.testing.assert_allclose(trajs[0], trajs[1], rtol=0, atol=1e-12)

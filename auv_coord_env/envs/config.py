@@ -162,6 +162,10 @@ class EnvConfig:
     max_depth: float = 100.0  # [m] terminate when any z > max_depth
     max_pitch: float = math.radians(45.0)  # [rad] terminate when any |theta| > max_pitch
     message_dim: int = MESSAGE_DIM  # M floats broadcast per vehicle per step (0 allowed)
+    # K in-neighbour slots per agent; None: the largest follower in-degree over every graph
+    # the topology can take.  A fixed K gives every graph with in-degree <= K the same
+    # observation size (topology-agnostic policies).
+    n_slots: int | None = None
     render_mode: str | None = None  # None, "rgb_array" or "human"
     # faults (all off by default; docs/scenarios.md)
     link_faults: LinkFaults = field(default_factory=LinkFaults)
@@ -302,6 +306,14 @@ class EnvConfig:
         setf(self, "topology", Topology.from_spec(self.topology, g.adjacency, n))
         setf(self, "disturbances", _disturbances(self.disturbances))
         setf(self, "model_mismatch", ModelMismatch.from_spec(self.model_mismatch))
+        needed = self.slots_needed
+        if self.n_slots is not None:
+            setf(self, "n_slots", integer("n_slots", self.n_slots, low=0))
+            if self.n_slots < needed:
+                raise ValueError(
+                    f"n_slots: the graph (with its topology schedule) has a vehicle that hears "
+                    f"{needed} follower vehicles, more than n_slots={self.n_slots}; use "
+                    f"n_slots >= {needed} (or None: the graph's in-degree)")
         table = self.link_faults.link_delay_steps
         if table is not None:
             if len(table) != n + 1:
@@ -344,6 +356,15 @@ class EnvConfig:
         if not isinstance(self.graph, str):
             raise TypeError(f"expected a preset name or an adjacency matrix, got {self.graph!r}")
         return make_graph(self.graph, self.n_vehicles)
+
+    @property
+    def slots_needed(self) -> int:
+        """The largest number of follower in-neighbours of a vehicle over the base graph
+        and every graph of the topology schedule (what ``n_slots`` must hold)."""
+        union = np.array(self.comm_graph.adjacency)
+        for _, adj in self.topology.switches:
+            union = np.maximum(union, np.asarray(adj))
+        return int(np.count_nonzero(union[1:, 1:] > 0.0, axis=1).max())
 
     @property
     def vehicles(self) -> tuple[Vehicle, ...]:

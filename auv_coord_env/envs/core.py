@@ -138,11 +138,11 @@ class FleetCore:
         if config.network_enabled:
             self.network = Network(
                 self.graph, faults=config.link_faults, topology=config.topology.schedule(),
-                dt=config.control_dt, batch_shape=(B,),
+                dt=config.control_dt, n_slots=config.n_slots, batch_shape=(B,),
             )
             self.slots = self.network.slots
         else:
-            self.slots = SlotTable.from_graph(self.graph)
+            self.slots = SlotTable.from_graph(self.graph, config.n_slots)
         self.layout = ObservationLayout(self.slots.n_slots, config.message_dim)
         self.message_dim = M = config.message_dim
         self.action_dim = 1 + M
