@@ -67,7 +67,7 @@ _Loader.add_implicit_resolver(
 
 def yaml_load(text_or_stream: Any) -> Any:
     """``yaml.safe_load`` with YAML 1.2 floats; a duplicate key raises ``yaml.YAMLError``."""
-    return yaml.load(text_or_stream, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+    return yaml.load(text_or_stream, Loader=_Loader)
 
 
 # ------------------------------------------------------------------ shipped data

@@ -79,7 +79,7 @@ class WorldStreams:
     def n_worlds(self) -> int:
         return len(self.generators)
 
-    def _each(self, size: tuple[int, ...], draw) -> np.ndarray:  # noqa: ANN001
+    def _each(self, size: tuple[int, ...], draw) -> np.ndarray:
         size = tuple(int(n) for n in size)
         if not size or size[0] != len(self.generators):
             raise ValueError(f"size: a per-world draw needs the {len(self.generators)} worlds "

@@ -60,7 +60,8 @@ def check_keys(name: str, spec: object, allowed: Sequence[str]) -> Mapping[str, 
 
 
 def prefixed(exc: Exception, prefix: str) -> Exception:
-    """``exc`` as the same type with ``prefix`` in front: ``"x: ..."`` becomes ``"prefix.x: ..."``."""
+    """``exc`` as the same type with ``prefix`` in front (``"x: ..."`` becomes
+    ``"prefix.x: ..."``)."""
     msg = str(exc)
     if re.match(r"^[\w\[\]'.]+:", msg):
         return type(exc)(f"{prefix}.{msg}")

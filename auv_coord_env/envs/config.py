@@ -50,17 +50,18 @@ import numpy as np
 
 from ..control.smc import MESSAGE_DIM
 from ..dynamics.vehicle import VEHICLE_PRESETS, Vehicle, get_vehicle
-from ..files import FORBIDDEN_KEYS, METADATA_KEYS, ScenarioFile, list_scenarios, read_scenario
 from ..faults.disturbances import Disturbances
 from ..faults.mismatch import ModelMismatch
 from ..faults.network import LinkFaults
 from ..faults.topology import Topology
+from ..files import FORBIDDEN_KEYS, METADATA_KEYS, ScenarioFile, list_scenarios, read_scenario
 from ..graph import CommGraph, adjacency_from_spec, make_graph
 from ..sim.schedule import DepthSchedule
 from ..validation import check_keys, finite, integer, prefixed, real
 from .task import RewardWeights
 
-__all__ = ["ALTERNATIVE_KEYS", "FAULT_KEYS", "PRESETS", "RENDER_MODES", "EnvConfig", "Scenario", "load_scenario"]
+__all__ = ["ALTERNATIVE_KEYS", "FAULT_KEYS", "PRESETS", "RENDER_MODES", "EnvConfig", "Scenario",
+           "load_scenario"]
 
 #: The config keys of the fault models (all off by default).
 FAULT_KEYS = ("link_faults", "topology", "disturbances", "model_mismatch")
@@ -145,8 +146,9 @@ class EnvConfig:
     n_vehicles: int = _PAPER["n_vehicles"]  # N >= 1
     graph: str | CommGraph = _PAPER["graph"]  # preset name (graph.PRESET_NAMES) or (N+1, N+1) A*
     graph_seed: int | None = None  # seed for graph="random_tree" (drawn once, at construction)
-    vehicle: str | Vehicle | tuple[str | Vehicle, ...] = _PAPER["vehicle"]  # preset / Vehicle, or one per vehicle
-    initial_depths: tuple[float, ...] | None = _PAPER["initial_depths"]  # [m], fixed, one per vehicle
+    # a vehicle preset name or a Vehicle, or one per vehicle
+    vehicle: str | Vehicle | tuple[str | Vehicle, ...] = _PAPER["vehicle"]
+    initial_depths: tuple[float, ...] | None = _PAPER["initial_depths"]  # [m], one per vehicle
     initial_depth_range: tuple[float, float] | None = None  # [m], [low, high) drawn per reset
     initial_speed: float | None = None  # [m/s] surge at reset; None: each vehicle's cruise speed
     along_track_spacing: float = 20.0  # [m]; vehicle i starts at x = -(i-1) * spacing
@@ -202,7 +204,8 @@ class EnvConfig:
         try:
             g = self.comm_graph
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"graph: {self.graph!r} is not valid for n_vehicles={n}: {exc}") from exc
+            raise ValueError(
+                f"graph: {self.graph!r} is not valid for n_vehicles={n}: {exc}") from exc
         if g.n_vehicles != n:
             raise ValueError(
                 f"graph: has {g.n_vehicles} vehicles but n_vehicles={n}"
@@ -241,7 +244,8 @@ class EnvConfig:
         setf(self, "reward_weights", RewardWeights.from_spec(self.reward_weights))
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(
-                f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"
+                f"render_mode: must be None or one of {list(RENDER_MODES)}, got "
+                f"{self.render_mode!r}"
             )
 
         # desired depth
@@ -498,7 +502,8 @@ class EnvConfig:
             elif isinstance(v, RewardWeights):
                 v = v.as_dict()
             elif f.name == "vehicle":
-                v = [_vehicle_to_plain(s) for s in v] if isinstance(v, tuple) else _vehicle_to_plain(v)
+                v = ([_vehicle_to_plain(s) for s in v] if isinstance(v, tuple)
+                     else _vehicle_to_plain(v))
             elif isinstance(v, tuple):
                 v = list(v)
             out[f.name] = v

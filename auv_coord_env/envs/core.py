@@ -51,7 +51,7 @@ import numpy as np
 
 from ..comms import SlotTable
 from ..dynamics.integrate import step as plant_step
-from ..dynamics.plant import THETA, Q, X, Z, PlantCoefficients, coefficients, level_flight_state
+from ..dynamics.plant import THETA, PlantCoefficients, Q, X, Z, coefficients, level_flight_state
 from ..faults.network import Network
 from ..sim.closed_loop import depth_rate
 from .config import EnvConfig

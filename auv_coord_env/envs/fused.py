@@ -40,7 +40,7 @@ import numpy as np
 from ..comms import SlotTable
 from ..dynamics import kernel as _plant_kernel
 from ..dynamics.kernel import NUMBA_AVAILABLE, PARALLEL_THRESHOLD, pack
-from ..dynamics.plant import THETA, PlantCoefficients, Q, U, W, X, Z
+from ..dynamics.plant import THETA, PlantCoefficients, Q, U, W, Z
 from ..graph import EdgeList
 from . import task as T
 from .results import StepResult
@@ -430,16 +430,16 @@ if NUMBA_AVAILABLE:
         for j in range(N):
             a0 = actions[b, j, 0]
             # np.clip: explicit comparisons keep NaN
-            if a0 < -1.0:  # noqa: PLR1730
+            if a0 < -1.0:
                 a0 = -1.0
-            if a0 > 1.0:  # noqa: PLR1730
+            if a0 > 1.0:
                 a0 = 1.0
             command[i0 + j] = a0 * vehicle[2, j]
             for m in range(M):
                 v = actions[b, j, 1 + m]
-                if v < -1.0:  # noqa: PLR1730
+                if v < -1.0:
                     v = -1.0
-                if v > 1.0:  # noqa: PLR1730
+                if v > 1.0:
                     v = 1.0
                 msg_out[b, j, m] = v
 

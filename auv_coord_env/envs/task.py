@@ -27,8 +27,8 @@ from ..control.smc import OwnMeasurements
 from ..dynamics.plant import THETA, Q, U, W, Z
 
 __all__ = [
-    "REWARD_TERMS",
     "RESULT_ROWS",
+    "REWARD_TERMS",
     "TERMINATION_REASONS",
     "ObservationLayout",
     "RewardWeights",

@@ -15,6 +15,7 @@ Nothing here imports gymnasium or pettingzoo.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -54,7 +55,7 @@ class PerWorld:
             raise ValueError(f"worlds: expected an int >= 1 or one per policy "
                              f"({len(self.policies)}), got {worlds!r}")
         edges = np.cumsum([0, *counts])
-        self.slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+        self.slices = [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
         self.n_worlds = int(edges[-1])
 
     def reset(self) -> None:
