@@ -85,7 +85,7 @@ def test_the_full_example_of_the_docs_loads_and_runs(tmp_path):
     documented = set(yaml.safe_load(block))
     assert documented == set(EnvConfig.allowed_keys()) - {"preset", "scenario",
                                                            "initial_depths", "episode_steps"} \
-        | {"name", "description", "seed"}
+        | {"name", "description", "seed", "autopilot_model"}
     traj, episode = run_scenario(sc, "smc", duration=2.0)
     assert episode["termination_reason"] is None and np.isfinite(traj.x).all()
 
