@@ -1,0 +1,330 @@
+"""RLlib multi-agent envs over the batched core (Ray RLlib, new API stack).
+
+Three pieces, from the smallest to the one that training uses:
+
+* :class:`AUVCoordMultiAgentEnv` - one world as an RLlib ``MultiAgentEnv``
+  (agents ``"auv_1" .. "auv_N"``, the observations and rewards of
+  :func:`auv_coord_env.parallel_env` for the same seed and actions).  It works with
+  RLlib's stock ``MultiAgentEnvRunner`` (``config.environment(AUVCoordMultiAgentEnv,
+  env_config={...})``: a class, so remote env runners need no Gymnasium id) and passes
+  ``check_multiagent_environments``.
+* :class:`FleetVectorMultiAgentEnv` - B worlds in ONE :class:`~auv_coord_env.envs.FleetCore`
+  as an RLlib ``VectorMultiAgentEnv``: one compiled ``core.step`` advances every world,
+  and every agent of every world goes to RLlib.  World b is RLlib's sub-env b: it has
+  its own ``MultiAgentEpisode`` with the agent ids of the single-world env, so a
+  world that ends is reset on its own (``next_step`` autoreset, RLlib's mode: the step
+  after the end ignores that world's actions, resets it and returns its first
+  observation) and its episode return and length reach RLlib's metrics as with any
+  vector env.  No agent id is ever renamed, and no RLlib episode spans several worlds.
+* :class:`FleetEnvRunner` - RLlib's ``MultiAgentEnvRunner`` whose ``make_env`` builds the
+  vector env above (``num_envs_per_env_runner`` = B worlds) instead of B copies of a
+  single-world env stepped one after the other.
+
+``env_config`` (RLlib's ``config.environment(env_config=...)``): the keys of
+:class:`~auv_coord_env.envs.EnvConfig` (``preset`` first; unknown keys are errors) plus
+``global_state`` (bool, default False): observations become
+``Dict(obs=Box(obs_dim), state=Box(state_dim))`` with the world's ``core.global_state()``
+beside each agent's own observation, for the centralised critic of
+:class:`~.module.FleetPPOTorchModule` (the policy still acts on ``obs`` only).
+
+Agent classes (:func:`agent_classes`): ``"leader_aware"`` for the vehicles that hear the
+virtual leader v0 on the nominal graph (a*_i0 > 0, they observe z_d), ``"follower"`` for
+the others; ``policies: by_class`` trains one policy per class.
+
+Infos are empty dicts (RLlib does not need them; ``parallel_env`` has the per-agent
+diagnostics).  Every random draw of a vector env comes from its one generator, seeded by
+``reset(seed=...)`` (RLlib passes ``config.debugging(seed=S)`` + the env runner index).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from ray.rllib.env.env_context import EnvContext
+from ray.rllib.env.multi_agent_env import MultiAgentEnv
+from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
+from ray.rllib.env.vector.vector_multi_agent_env import VectorMultiAgentEnv
+
+from ._api import EnvConfig, FleetCore
+
+__all__ = [
+    "AGENT_CLASSES",
+    "ENV_CONFIG_KEYS",
+    "AUVCoordMultiAgentEnv",
+    "FleetEnvRunner",
+    "FleetVectorMultiAgentEnv",
+    "agent_classes",
+    "agent_names",
+    "split_env_config",
+]
+
+#: Keys of ``env_config`` beyond those of EnvConfig.
+ENV_CONFIG_KEYS: tuple[str, ...] = ("global_state",)
+
+#: The agent classes of ``policies: by_class`` (:func:`agent_classes`).
+AGENT_CLASSES: tuple[str, ...] = ("leader_aware", "follower")
+
+
+def split_env_config(env_config: Mapping[str, Any] | None) -> tuple[EnvConfig, bool]:
+    """``(EnvConfig, global_state)`` from an RLlib ``env_config`` mapping (see module doc)."""
+    kw = dict(env_config or {})
+    global_state = kw.pop("global_state", False)
+    if not isinstance(global_state, bool):
+        raise TypeError(f"global_state: expected true or false, got {global_state!r}")
+    if "render_mode" in kw and kw["render_mode"] is not None:
+        raise ValueError("render_mode: the RLlib envs do not render; use parallel_env")
+    return EnvConfig.from_kwargs(**kw), global_state
+
+
+def agent_names(n_vehicles: int) -> list[str]:
+    """``["auv_1", ..., "auv_N"]``: the agent ids of ``parallel_env``."""
+    return [f"auv_{i + 1}" for i in range(n_vehicles)]
+
+
+def agent_classes(config: EnvConfig) -> dict[str, str]:
+    """Agent id -> class: ``"leader_aware"`` if the vehicle hears v0 on the nominal graph
+    (a*_i0 > 0; it observes z_d), else ``"follower"``."""
+    connected = np.asarray(config.comm_graph.leader_connected, dtype=bool)
+    return {name: AGENT_CLASSES[0] if c else AGENT_CLASSES[1]
+            for name, c in zip(agent_names(len(connected)), connected)}
+
+
+def _spaces(core: FleetCore, names: list[str], global_state: bool
+            ) -> tuple[dict[str, gym.Space], dict[str, gym.Space]]:
+    """Per-agent observation and action spaces (one object shared by all agents)."""
+    low, high = core.layout.bounds()
+    obs: gym.Space = gym.spaces.Box(low, high, dtype=np.float64)
+    if global_state:
+        s_low = np.full(core.state_dim, -np.inf)
+        s_low[-1] = 0.0  # time
+        obs = gym.spaces.Dict({"obs": obs,
+                               "state": gym.spaces.Box(s_low, np.inf, dtype=np.float64)})
+    act = gym.spaces.Box(-1.0, 1.0, shape=(core.action_dim,), dtype=np.float64)
+    return dict.fromkeys(names, obs), dict.fromkeys(names, act)
+
+
+class _Worlds:
+    """B worlds of one core and their RLlib dicts (shared by the two env classes)."""
+
+    def __init__(self, config: EnvConfig, n_worlds: int, global_state: bool) -> None:
+        self.config = config
+        self.core = FleetCore(config, n_worlds)
+        self.n_worlds = n_worlds
+        self.names = agent_names(self.core.n_vehicles)
+        self.global_state = global_state
+        self.rng: np.random.Generator | None = None
+        self.pending = np.zeros(n_worlds, dtype=bool)  # ended at the last step
+        self._zeros = np.zeros((self.core.n_vehicles, self.core.action_dim))
+
+    def seed(self, seed: int | None) -> None:
+        if seed is not None or self.rng is None:
+            self.rng = np.random.default_rng(seed)
+
+    def obs_dicts(self, obs: np.ndarray, worlds: Any) -> list[dict[str, Any]]:
+        """Per world in ``worlds``: {agent: observation} (row views of ``obs``)."""
+        names = self.names
+        if not self.global_state:
+            return [dict(zip(names, obs[b])) for b in worlds]
+        state = self.core.global_state()
+        return [{n: {"obs": o, "state": state[b]} for n, o in zip(names, obs[b])}
+                for b in worlds]
+
+    def actions(self, actions: list[Mapping[str, Any]]) -> np.ndarray:
+        """(B, N, 1 + M) from one {agent: action} per world; worlds that wait for their
+        autoreset (and send no actions) get zeros, which the reset discards."""
+        names, zeros, pending = self.names, self._zeros, self.pending
+        try:
+            rows = [zeros if pending[b] else [act[n] for n in names]
+                    for b, act in enumerate(actions)]
+            a = np.asarray(rows, dtype=np.float64)
+        except KeyError as exc:
+            raise ValueError(f"actions: missing the action of agent {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"actions: not numeric or of the wrong shape ({exc})") from None
+        expected = (self.n_worlds, len(names), self.core.action_dim)
+        if a.shape != expected:
+            raise ValueError(f"actions: expected {expected[0]} worlds of {expected[1]} agents "
+                             f"with {expected[2]} floats each, got shape {a.shape}")
+        return a
+
+    def step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """One core step; worlds that ended at the last step are reset (next-step autoreset):
+        their observation is the new first one, reward 0, not done."""
+        res = self.core.step(a)
+        obs, rew, term, trunc = res.obs, res.reward, res.terminated, res.truncated
+        pending = self.pending
+        if pending.any():
+            snap = self.core.reset(self.rng, pending)
+            obs = obs.copy()
+            obs[pending] = snap.obs[pending]
+            rew = np.where(pending[:, None], 0.0, rew)
+            term, trunc = term & ~pending, trunc & ~pending
+        self.pending = term | trunc
+        return obs, rew, term, trunc
+
+
+class AUVCoordMultiAgentEnv(MultiAgentEnv):
+    """One world of the AUV fleet as an RLlib ``MultiAgentEnv`` (see the module docstring).
+
+    Parameters
+    ----------
+    config
+        RLlib's ``env_config``: EnvConfig keys plus ``global_state`` (an
+        ``EnvContext`` is a dict).  Alternatively keyword arguments.
+
+    The same observations (float64 Box, :class:`~auv_coord_env.envs.ObservationLayout`)
+    and rewards as ``parallel_env(**config)`` after ``reset(seed=s)`` and the same
+    actions; all agents end together (``"__all__"``).
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium API: a class dict)
+
+    def __init__(self, config: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
+        env_config = {**dict(config or {}), **kwargs}
+        cfg, global_state = split_env_config(env_config)
+        self._w = _Worlds(cfg, 1, global_state)
+        self.env_config = cfg
+        self.core = self._w.core
+        names = self._w.names
+        self.possible_agents = list(names)
+        self.agents = list(names)
+        self.observation_spaces, self.action_spaces = _spaces(self.core, names, global_state)
+        super().__init__()
+        self._ended = True
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode; ``seed`` re-seeds the env's generator (as ``parallel_env``)."""
+        self._w.seed(seed)
+        snap = self.core.reset(self._w.rng)
+        self._w.pending[:] = False
+        self._ended = False
+        self.agents = list(self.possible_agents)
+        return self._w.obs_dicts(snap.obs, (0,))[0], {}
+
+    def step(self, action_dict: Mapping[str, Any]):
+        if self._ended:
+            raise RuntimeError("step() called after the episode ended (or before reset()): "
+                               "call reset()")
+        if len(action_dict) != len(self.possible_agents):
+            unknown = sorted(set(action_dict) - set(self.possible_agents), key=str)
+            if unknown:
+                raise ValueError(f"actions: unknown agent(s) {unknown}; agents: "
+                                 f"{self.possible_agents}")
+        obs, rew, term, trunc = self._w.step(self._w.actions([action_dict]))
+        names = self.possible_agents
+        t, tr = bool(term[0]), bool(trunc[0])
+        self._ended = t or tr
+        return (self._w.obs_dicts(obs, (0,))[0], dict(zip(names, rew[0].tolist())),
+                {**dict.fromkeys(names, t), "__all__": t},
+                {**dict.fromkeys(names, tr), "__all__": tr}, {})
+
+    def state(self) -> np.ndarray:
+        """The global state of the world, ``core.global_state()[0]``."""
+        return self.core.global_state()[0]
+
+
+class FleetVectorMultiAgentEnv(VectorMultiAgentEnv):
+    """B worlds of one core as RLlib's vector multi-agent env (see the module docstring).
+
+    Parameters
+    ----------
+    config
+        ``env_config`` (EnvConfig keys plus ``global_state``).
+    num_worlds
+        B >= 1: the env runner's ``num_envs_per_env_runner``.
+
+    ``envs`` holds, for RLlib's per-sub-env look-ups (spaces, agent ids, random actions,
+    the env check), one single-world :class:`AUVCoordMultiAgentEnv` B times; it is never
+    stepped by the runner.
+    """
+
+    def __init__(self, config: Mapping[str, Any] | None = None, num_worlds: int = 1) -> None:
+        if isinstance(num_worlds, bool) or not isinstance(num_worlds, (int, np.integer)) \
+                or num_worlds < 1:
+            raise ValueError(f"num_worlds: must be an integer >= 1, got {num_worlds!r}")
+        cfg, global_state = split_env_config(config)
+        self.num_envs = int(num_worlds)
+        self._w = _Worlds(cfg, self.num_envs, global_state)
+        self.core = self._w.core
+        self.env_config = cfg
+        self.names = self._w.names
+        self.single_env = AUVCoordMultiAgentEnv(config)
+        self.envs = [self.single_env] * self.num_envs
+        self.single_observation_spaces = self.single_env.observation_spaces
+        self.single_action_spaces = self.single_env.action_spaces
+        self.single_observation_space = gym.spaces.Dict(self.single_observation_spaces)
+        self.single_action_space = gym.spaces.Dict(self.single_action_spaces)
+        self.metadata = {"autoreset_mode": "next_step"}
+        names = self.names
+        self._not_done = {**dict.fromkeys(names, False), "__all__": False}
+        self._done = {**dict.fromkeys(names, True), "__all__": True}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Reset every world; ``seed`` (an int) seeds the one generator of all B worlds."""
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise TypeError(f"seed: expected an int or None, got {type(seed).__name__}")
+        self._w.seed(seed)
+        snap = self.core.reset(self._w.rng)
+        self._w.pending[:] = False
+        return self._w.obs_dicts(snap.obs, range(self.num_envs)), [{}] * self.num_envs
+
+    def step(self, actions: list[Mapping[str, Any]]):
+        """One compiled step of all B worlds: ``actions`` is one {agent: action} per world
+        (empty for a world that ended at the last step: it is reset now)."""
+        if len(actions) != self.num_envs:
+            raise ValueError(f"actions: expected one dict per world ({self.num_envs}), "
+                             f"got {len(actions)}")
+        obs, rew, term, trunc = self._w.step(self._w.actions(actions))
+        names, B = self.names, self.num_envs
+        rew_l = rew.tolist()
+        term_l, trunc_l = term.tolist(), trunc.tolist()
+        not_done, done = self._not_done, self._done
+        return (self._w.obs_dicts(obs, range(B)),
+                [dict(zip(names, r)) for r in rew_l],
+                [done.copy() if t else not_done.copy() for t in term_l],
+                [done.copy() if t else not_done.copy() for t in trunc_l],
+                [{} for _ in range(B)])
+
+    def render(self):
+        raise NotImplementedError("FleetVectorMultiAgentEnv does not render; use parallel_env")
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.single_env.close()
+
+
+class FleetEnvRunner(MultiAgentEnvRunner):
+    """``MultiAgentEnvRunner`` that steps ``num_envs_per_env_runner`` worlds in one
+    :class:`FleetVectorMultiAgentEnv` (``config.env_runners(env_runner_cls=FleetEnvRunner)``).
+
+    ``config.env`` is ignored (any value, e.g. the class itself); the worlds come from
+    ``config.env_config``.  Unless ``disable_env_checking``, RLlib's
+    ``check_multiagent_environments`` runs on the single-world env.
+    """
+
+    def make_env(self) -> None:
+        from ray.rllib.callbacks.utils import make_callback
+        from ray.rllib.utils.pre_checks.env import check_multiagent_environments
+
+        if self.env is not None:
+            self.env.close()
+            self.env = None
+        env_ctx = self.config.env_config
+        if not isinstance(env_ctx, EnvContext):
+            env_ctx = EnvContext(env_ctx, worker_index=self.worker_index,
+                                 num_workers=self.config.num_env_runners,
+                                 remote=self.config.remote_worker_envs)
+        self.env = FleetVectorMultiAgentEnv(dict(env_ctx), self.config.num_envs_per_env_runner)
+        self.num_envs = self.env.num_envs
+        if not self.config.disable_env_checking:
+            check_multiagent_environments(self.env.single_env)
+        self._needs_initial_reset = True
+        make_callback(
+            "on_environment_created",
+            callbacks_objects=self._callbacks,
+            callbacks_functions=self.config.callbacks_on_environment_created,
+            kwargs=dict(env_runner=self, metrics_logger=self.metrics, env=self.env.unwrapped,
+                        env_context=env_ctx),
+        )
