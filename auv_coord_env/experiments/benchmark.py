@@ -21,6 +21,7 @@ Policies (:data:`SCRIPTED_POLICIES`, or a learned one):
 ``pid``        the tuned cascaded PID (``docs/baselines.md``)
 ``ppo:PATH``   a trained run directory or model zip (:class:`~auv_coord_env.rl.policy.LearnedPolicy`)
 ``sac:PATH``   the same for SAC
+``rllib:DIR``  an RLlib run or checkpoint directory (:class:`~auv_coord_env.rl.rllib.policy.RLlibPolicy`)
 =============  ====================================================================
 
 Scenarios (:func:`resolve_scenario`): the built-ins of :data:`BUILTIN_SCENARIOS`
@@ -97,7 +98,7 @@ __all__ = [
 SCRIPTED_POLICIES: tuple[str, ...] = CONTROLLERS  # baselines.POLICY_NAMES (a test checks)
 
 #: Prefixes of learned policies, ``<prefix>:PATH``.
-LEARNED_PREFIXES: tuple[str, ...] = ("ppo", "sac")
+LEARNED_PREFIXES: tuple[str, ...] = ("ppo", "sac", "rllib")
 
 #: Initial-depth range [m] of the ``paper`` benchmark scenario (the paper's 10 / 12 / 8 m
 #: lie inside it).
@@ -423,6 +424,8 @@ def resolve_policy(spec: str) -> PolicySpec:
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"policies: {name!r}: no run directory or model file {path!r}")
+    if prefix == "rllib":  # an RLlib checkpoint: read without a Ray cluster
+        return PolicySpec(name, prefix, p, _load_rllib(name, p))
     try:
         from ..rl.policy import LearnedPolicy
 
@@ -439,6 +442,17 @@ def resolve_policy(spec: str) -> PolicySpec:
         raise ValueError(f"policies: {name!r}: the run at {path!r} was trained with {algo!r}, "
                          f"not {prefix!r}; use {algo}:{path}")
     return PolicySpec(name, prefix, p, learned)
+
+
+def _load_rllib(name: str, path: Path) -> Any:
+    try:
+        from ..rl.rllib.policy import RLlibPolicy
+    except ImportError as exc:
+        raise ImportError(
+            f"policies: {name!r} needs ray[rllib] and torch (pip install torch==2.13.0, then "
+            f"pip install -e '.[distributed]'): {exc}"
+        ) from exc
+    return RLlibPolicy.load(path)
 
 
 def _split(items: str | Iterable[Any]) -> list[Any]:
