@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from .. import metrics
+from ..distributed import run_tasks  # imports ray only when given an address
 from ..dynamics.plant import THETA, Z
 from ..dynamics.vehicle import PAPER_AUV, Vehicle
 from ..envs.config import PRESETS, EnvConfig
@@ -620,6 +621,39 @@ def episode_metrics(log: EpisodeLog, rudder_limit: float, band: float = SETTLE_B
     return m
 
 
+@dataclass(frozen=True)
+class BenchmarkUnit:
+    """One unit of work of the benchmark: a policy's ``episodes`` seeded episodes of one
+    scenario (a Ray task under ``--ray``); ``keep`` logs are returned for the figures."""
+
+    policy: PolicySpec
+    scenario: BenchmarkScenario
+    episodes: int
+    seed: int
+    batch: bool
+    band: float
+    keep: int
+
+
+def fly_benchmark_unit(unit: BenchmarkUnit
+                       ) -> tuple[list[dict[str, Any]], list[EpisodeLog]] | str:
+    """The ``results.csv`` rows of one unit and its first ``keep`` logs, or the reason
+    (a string) why the policy cannot act in the scenario."""
+    spec, sc = unit.policy, unit.scenario
+    try:
+        eps = run_episodes(spec, sc, unit.episodes, unit.seed, batch=unit.batch)
+    except NotApplicable as exc:
+        return str(exc)
+    limit = float(min(v.rudder_limit for v in sc.config.vehicles))
+    rows = []
+    for e, log in enumerate(eps):
+        row = {"policy": spec.name, "scenario": sc.name, "episode": e, "seed": log.seed,
+               "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths)}
+        row.update(episode_metrics(log, limit, unit.band))
+        rows.append({c: row.get(c) for c in CSV_COLUMNS})
+    return rows, eps[:unit.keep]
+
+
 # ------------------------------------------------------------------ results
 @dataclass
 class BenchmarkResult:
@@ -652,6 +686,7 @@ def run_benchmark(
     plot_episodes: int = 1,
     progress: Callable[[str], None] | None = None,
     command: str | None = None,
+    ray: str | None = None,
 ) -> BenchmarkResult:
     """Fly every policy on the same seeded episodes of every scenario; optionally write DIR.
 
@@ -684,6 +719,10 @@ def run_benchmark(
         Called with a line per finished (policy, scenario), e.g. ``print``.
     command
         The command line, recorded in ``summary.md``.
+    ray
+        None: fly here.  A Ray address (``"local"``, ``"auto"``, ``HOST:PORT``): one Ray
+        task per policy and scenario (:func:`~auv_coord_env.distributed.run_tasks`); the
+        rows are those of the local run, in the same order.
 
     Raises
     ------
@@ -714,26 +753,24 @@ def run_benchmark(
     rows: list[dict[str, Any]] = []
     skipped: list[tuple[str, str, str]] = []
     logs: dict[tuple[str, str], list[EpisodeLog]] = {}
-    for sc in scs:
-        limit = float(min(v.rudder_limit for v in sc.config.vehicles))
-        for spec in resolved:
-            try:
-                eps = run_episodes(spec, sc, episodes, seed, batch=batch)
-            except NotApplicable as exc:
-                skipped.append((spec.name, sc.name, str(exc)))
-                if progress:
-                    progress(f"skipped {exc}")
-                continue
-            for e, log in enumerate(eps):
-                row = {"policy": spec.name, "scenario": sc.name, "episode": e, "seed": log.seed,
-                       "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths)}
-                row.update(episode_metrics(log, limit, band))
-                rows.append({c: row.get(c) for c in CSV_COLUMNS})
-            logs[(sc.name, spec.name)] = eps[:plot_episodes]
+    units = [BenchmarkUnit(spec, sc, episodes, seed, batch, band, plot_episodes)
+             for sc in scs for spec in resolved]
+
+    def collect(i: int, outcome: tuple[list[dict[str, Any]], list[EpisodeLog]] | str) -> None:
+        spec, sc = units[i].policy, units[i].scenario
+        if isinstance(outcome, str):  # NotApplicable
+            skipped.append((spec.name, sc.name, outcome))
             if progress:
-                ok = sum(r["success"] for r in rows[-episodes:])
-                progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
-                         f"{ok}/{episodes}")
+                progress(f"skipped {outcome}")
+            return
+        unit_rows, logs[(sc.name, spec.name)] = outcome
+        rows.extend(unit_rows)
+        if progress:
+            ok = sum(r["success"] for r in unit_rows)
+            progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
+                     f"{ok}/{episodes}")
+
+    run_tasks(fly_benchmark_unit, units, ray, on_result=collect)
     if not rows:
         raise ValueError(f"no policy can run in these scenarios: {skipped}")
     settings = {
