@@ -48,6 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import metrics
+from ..distributed import run_tasks  # imports ray only when given an address
 from .benchmark import (
     CSV_COLUMNS,
     PROPORTION_COLUMNS,
@@ -198,6 +199,43 @@ def conditions(config: Any, *, loss_levels: Sequence[float] = LOSS_LEVELS,
     return out
 
 
+@dataclass(frozen=True)
+class RobustnessUnit:
+    """One unit of work of the sweep: a policy's episodes of one condition of one base
+    scenario (a Ray task under ``--ray``)."""
+
+    policy: Any  # benchmark.PolicySpec
+    base: BenchmarkScenario
+    condition: Condition
+    scenario: BenchmarkScenario  # the base scenario with the condition's faults
+    episodes: int
+    seed: int
+    batch: bool
+    band: float
+
+
+def fly_robustness_unit(unit: RobustnessUnit) -> list[dict[str, Any]] | str:
+    """The ``robustness.csv`` rows of one unit (without the IAE ratio), or the reason (a
+    string) why the policy cannot act in the scenario."""
+    spec, base, cond, sc = unit.policy, unit.base, unit.condition, unit.scenario
+    try:
+        logs = run_episodes(spec, sc, unit.episodes, unit.seed, batch=unit.batch)
+    except NotApplicable as exc:
+        return str(exc)
+    limit = float(min(v.rudder_limit for v in base.config.vehicles))
+    rows = []
+    for e, log in enumerate(logs):
+        row: dict[str, Any] = {
+            "base_scenario": base.name, "sweep": cond.sweep, "level": cond.level,
+            "condition": cond.label, "policy": spec.name, "scenario": sc.name,
+            "episode": e, "seed": log.seed,
+            "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths),
+        }
+        row.update(episode_metrics(log, limit, unit.band))
+        rows.append({c: row.get(c) for c in ALL_COLUMNS})
+    return rows
+
+
 @dataclass
 class RobustnessResult:
     """``rows`` (one per policy, condition and episode), ``summary`` rows (one per
@@ -226,10 +264,12 @@ def run_robustness(
     band: float = SETTLE_BAND,
     progress: Callable[[str], None] | None = None,
     command: str | None = None,
+    ray: str | None = None,
 ) -> RobustnessResult:
     """Fly every policy under every fault condition of every base scenario.
 
-    Parameters are those of :func:`~.benchmark.run_benchmark` plus the sweep
+    Parameters are those of :func:`~.benchmark.run_benchmark` (``ray``: one Ray task per
+    policy and condition, the same rows as the local run) plus the sweep
     levels (:func:`conditions`).  Policies that cannot act in a scenario are
     skipped (listed in ``skipped`` and ``robustness.md``).
     """
@@ -250,33 +290,29 @@ def run_robustness(
     rows: list[dict[str, Any]] = []
     skipped: list[tuple[str, str, str]] = []
     plan: dict[str, list[Condition]] = {}
+    units: list[RobustnessUnit] = []
     for base in bases:
         conds = conditions(base.config, loss_levels=loss_levels, delay_levels_s=delay_levels_s,
                            availability=availability, schedule=schedule)
         plan[base.name] = conds
-        limit = float(min(v.rudder_limit for v in base.config.vehicles))
         for cond in conds:
             sc = replace(base, name=f"{base.name}|{cond.label}", seed_key=base.key,
                          config=base.config.replace(**cond.keys))
-            for spec in specs:
-                try:
-                    logs = run_episodes(spec, sc, episodes, seed, batch=batch)
-                except NotApplicable as exc:
-                    if cond.sweep == "none":  # say it once per base scenario
-                        skipped.append((spec.name, base.name, str(exc)))
-                    continue
-                for e, log in enumerate(logs):
-                    row: dict[str, Any] = {
-                        "base_scenario": base.name, "sweep": cond.sweep, "level": cond.level,
-                        "condition": cond.label, "policy": spec.name, "scenario": sc.name,
-                        "episode": e, "seed": log.seed,
-                        "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths),
-                    }
-                    row.update(episode_metrics(log, limit, band))
-                    rows.append({c: row.get(c) for c in ALL_COLUMNS})
-                if progress:
-                    ok = sum(r["success"] for r in rows[-episodes:])
-                    progress(f"{spec.name:>12} on {sc.name}: success {ok}/{episodes}")
+            units += [RobustnessUnit(spec, base, cond, sc, episodes, seed, batch, band)
+                      for spec in specs]
+
+    def collect(i: int, outcome: list[dict[str, Any]] | str) -> None:
+        u = units[i]
+        if isinstance(outcome, str):  # NotApplicable
+            if u.condition.sweep == "none":  # say it once per base scenario
+                skipped.append((u.policy.name, u.base.name, outcome))
+            return
+        rows.extend(outcome)
+        if progress:
+            ok = sum(r["success"] for r in outcome)
+            progress(f"{u.policy.name:>12} on {u.scenario.name}: success {ok}/{episodes}")
+
+    run_tasks(fly_robustness_unit, units, ray, on_result=collect)
     if not rows:
         raise ValueError(f"no policy can run in these scenarios: {skipped}")
     add_iae_ratio(rows)
