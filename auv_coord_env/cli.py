@@ -186,7 +186,8 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
     common.add_argument("--policies", default="smc,asmc,smc-bl,asmc-bl,pid",
                         help="comma-separated: smc, asmc (paper gains, sgn), smc-bl, asmc-bl "
                         "(boundary layer phi = k dt), pid, ppo:PATH, sac:PATH (a trained run "
-                        "directory or model zip) (default: the five scripted ones)")
+                        "directory or model zip), rllib:DIR (an RLlib run or checkpoint "
+                        "directory) (default: the five scripted ones)")
     common.add_argument("--scenarios", default="paper",
                         help="comma-separated: paper (initial depths in [5, 15] m), paper_fixed "
                         "(10/12/8 m), paper_uncertain, paper_faults (paper with the faults of "
@@ -207,6 +208,11 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                         help="one world per episode (each exactly parallel_env(...)"
                         ".reset(seed=seed)) instead of K worlds at once")
     common.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    common.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                        help="run the episodes as Ray tasks, one per policy and scenario (and "
+                        "condition): without ADDRESS on a local Ray instance, 'auto' or "
+                        "HOST:PORT on a running cluster (needs the distributed extra); the CSV "
+                        "is the local run's, row for row (docs/distributed.md)")
     bm = sub.add_parser(
         "benchmark", parents=[common],
         help="every policy on the same seeded episodes of every scenario: results.csv, "
@@ -254,6 +260,7 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
                 args.policies, args.scenarios, args.episodes, args.seed, args.out,
                 duration=args.duration, batch=not args.no_batch,
                 plot_episodes=args.plot_episodes, progress=log, command=command,
+                ray=args.ray,
             )
             text = format_summary(result)
         else:
@@ -266,10 +273,10 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
                 delay_levels_s=rb.DELAY_LEVELS_S if args.delay is None else args.delay,
                 availability=rb.LINK_AVAILABILITY if args.availability is None
                 else args.availability,
-                schedule=not args.no_schedule,
+                schedule=not args.no_schedule, ray=args.ray,
             )
             text = rb.format_robustness(result)
-    except (ValueError, TypeError, FileNotFoundError, ImportError) as exc:
+    except (ValueError, TypeError, FileNotFoundError, ImportError, ConnectionError) as exc:
         print(f"auv-coord {args.command}: error: {exc}", file=sys.stderr)
         return 2
     if not args.quiet:
