@@ -104,7 +104,9 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
         description="Train a policy with stable-baselines3 (pip install -e '.[rl]'). "
         "Hyperparameters come from configs/<algo>.yaml (section = the env id); the run "
         "directory gets model.zip, vecnormalize.pkl, config.yaml, run.yaml (seed, versions, "
-        "wall time), checkpoints/ and tb/ (TensorBoard). See docs/training.md.",
+        "wall time), checkpoints/ and tb/ (TensorBoard). See docs/training.md. With --engine "
+        "rllib: Ray RLlib PPO on auv_coord_v0 (configs/rllib_ppo.yaml; checkpoint/ instead of "
+        "model.zip), see docs/distributed.md.",
     )
     tr.add_argument("--algo", required=True, choices=sorted(ALGOS), help="algorithm")
     tr.add_argument("--env", required=True, choices=list(ENV_IDS), metavar="ENV",
@@ -146,16 +148,31 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--threads", type=_positive_int, default=1,
                     help="torch threads (default 1)")
     tr.add_argument("--verbose", type=_nonnegative_int, default=0, help="SB3 verbosity (0 none, 1 info, 2 debug)")
+    # the RLlib engine (docs/distributed.md); --checkpoint-freq, --seed, --config, --n-envs
+    # (worlds per env runner), --env-config/--env-kwargs, --hyperparams, --overwrite and
+    # --no-tensorboard apply to it too
+    tr.add_argument("--engine", choices=("sb3", "rllib"), default="sb3",
+                    help="sb3 (stable-baselines3, default) or rllib (Ray RLlib; needs the "
+                    "distributed extra; hyperparameters from configs/rllib_<algo>.yaml)")
+    tr.add_argument("--num-env-runners", type=_nonnegative_int, default=None, metavar="R",
+                    help="rllib: Ray actors that sample, each stepping --n-envs worlds in one "
+                    "call (default: the config's; 0 samples in the driver)")
+    tr.add_argument("--address", default=None, metavar="ADDRESS",
+                    help="rllib: Ray cluster to train on ('auto' or HOST:PORT; default: a "
+                    "local Ray instance)")
 
 
 def _train(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     from .rl.config import load_config_file, merge_env_kwargs, parse_key_values
-    from .rl.training import train
 
     env_kwargs: dict = {}
     if args.env_config is not None:
         env_kwargs = load_config_file(args.env_config)
     env_kwargs = merge_env_kwargs(env_kwargs, parse_key_values(args.env_kwargs, "--env-kwargs"))
+    if args.engine == "rllib":
+        return _train_rllib(args, argv, env_kwargs)
+    from .rl.training import train
+
     result = train(
         args.algo, args.env, args.timesteps, args.seed, args.out,
         config=args.config, resume=args.resume, n_envs=args.n_envs,
@@ -171,6 +188,28 @@ def _train(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
         line += (f"; paper depth IAE {result.eval['depth_iae']:.1f} m s, max |rudder| "
                  f"{result.eval['max_abs_rudder_deg']:.2f} deg")
     print(line)
+    return 0
+
+
+def _train_rllib(args: argparse.Namespace, argv: Sequence[str] | None, env_kwargs: dict) -> int:
+    unsupported = [flag for flag, value in (("--resume", args.resume), ("--eval-freq",
+                   args.eval_freq)) if value]
+    if unsupported:
+        raise ValueError(f"--engine rllib: {', '.join(unsupported)} not supported")
+    from .rl.config import parse_key_values
+    from .rl.rllib.training import train_rllib
+
+    result = train_rllib(
+        args.algo, args.env, args.timesteps, args.seed, args.out, config=args.config,
+        n_envs=args.n_envs, num_env_runners=args.num_env_runners, address=args.address,
+        env_kwargs=env_kwargs, hyperparams=parse_key_values(args.hyperparams, "--hyperparams"),
+        checkpoint_freq=args.checkpoint_freq, tensorboard=not args.no_tensorboard,
+        overwrite=args.overwrite, command=["auv-coord", *(sys.argv[1:] if argv is None else argv)],
+        progress=(lambda line: print(line, file=sys.stderr)) if args.verbose else None,
+    )
+    print(f"rllib {args.algo} on {args.env}: {result.num_env_steps} env steps "
+          f"({result.num_agent_steps} agent steps) in {result.iterations} iterations, "
+          f"{result.wall_time_s:.1f} s -> {result.checkpoint}")
     return 0
 
 
