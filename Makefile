@@ -15,7 +15,8 @@ ROB_SCENARIOS   ?= paper
 ROB_EPISODES    ?= 10
 PPO_MODEL       ?= baselines/models/ppo_paper
 
-.PHONY: main test test-slow reproduce lint clean rl benchmark robustness bench
+.PHONY: main test test-slow reproduce lint clean rl benchmark robustness bench distributed \
+	test-distributed-pinned
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +32,30 @@ $(VENV)/.installed-rl: $(VENV)/.installed
 	touch $@
 
 rl: $(VENV)/.installed-rl
+
+# The distributed extra (Ray RLlib engine, Ray sweeps; docs/distributed.md), after the CPU
+# torch as for rl.  It keeps the env's gymnasium; Ray's own pins (ray[rllib]: gymnasium
+# 1.2.2) are tested in a second venv by test-distributed-pinned.
+$(VENV)/.installed-distributed: $(VENV)/.installed-rl
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e ".[distributed]"
+	touch $@
+
+distributed: $(VENV)/.installed-distributed
+
+VENV_PINNED ?= .venv-raypin
+$(VENV_PINNED)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV_PINNED)
+	$(VENV_PINNED)/bin/python -m pip install -q --upgrade pip
+	$(VENV_PINNED)/bin/python -m pip install -q torch==2.13.0
+	$(VENV_PINNED)/bin/python -m pip install -q -e ".[envs,test,fast,rl,distributed-pinned]"
+	touch $@
+
+# The RLlib/Ray tests and the env tests on the gymnasium that Ray pins (second venv).
+test-distributed-pinned: $(VENV_PINNED)/.installed
+	$(VENV_PINNED)/bin/python -c "import gymnasium, ray; print('gymnasium', gymnasium.__version__, 'ray', ray.__version__)"
+	$(VENV_PINNED)/bin/python -m pytest -q tests/test_rllib.py tests/test_distributed.py \
+	  tests/test_pettingzoo_env.py tests/test_gym_envs.py
 
 # Policies of a run: $(1) plus ppo:$(PPO_MODEL) when the model and stable-baselines3 exist.
 define with_ppo
@@ -73,9 +98,18 @@ reproduce: main
 # The suite installs the rl extra too (CPU torch first), so that the Stable-Baselines3
 # checks, the training round trip and the shipped-model test run instead of skipping;
 # if that install fails, those tests skip (and say so) and the rest still runs.
+# The distributed extra likewise (the RLlib and Ray tests skip without it); then, unless
+# PINNED=0, the RLlib/Ray tests again on Ray's pinned gymnasium (test-distributed-pinned).
+PINNED ?= 1
 test: $(VENV)/.installed
 	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra (torch==2.13.0, stable-baselines3); its tests will skip"
+	@$(MAKE) --no-print-directory distributed || echo "note: could not install the distributed extra (ray==2.61.0); the RLlib and Ray tests will skip"
 	$(PY) -m pytest -q
+	@if [ "$(PINNED)" = 1 ]; then \
+	  if $(MAKE) --no-print-directory $(VENV_PINNED)/.installed; then \
+	    $(MAKE) --no-print-directory test-distributed-pinned; \
+	  else echo "note: could not install ray[rllib]==2.61.0 in $(VENV_PINNED): the tests on Ray's pinned gymnasium did not run"; fi; \
+	fi
 
 test-slow: $(VENV)/.installed
 	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra; its tests will skip"
@@ -87,4 +121,4 @@ lint: $(VENV)/.installed
 	$(VENV)/bin/mypy auv_coord_env --ignore-missing-imports
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(VENV_PINNED) $(OUT) .pytest_cache
