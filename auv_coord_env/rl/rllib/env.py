@@ -295,6 +295,16 @@ class FleetVectorMultiAgentEnv(VectorMultiAgentEnv):
         self.single_env.close()
 
 
+class _Counts:
+    """Sampled-step counters of one ``sample()`` call (:class:`FleetEnvRunner`)."""
+
+    def __init__(self) -> None:
+        self.env = 0
+        self.episodes = 0
+        self.agents: dict[Any, int] = {}
+        self.modules: dict[Any, int] = {}
+
+
 class FleetEnvRunner(MultiAgentEnvRunner):
     """``MultiAgentEnvRunner`` that steps ``num_envs_per_env_runner`` worlds in one
     :class:`FleetVectorMultiAgentEnv` (``config.env_runners(env_runner_cls=FleetEnvRunner)``).
@@ -302,7 +312,50 @@ class FleetEnvRunner(MultiAgentEnvRunner):
     ``config.env`` is ignored (any value, e.g. the class itself); the worlds come from
     ``config.env_config``.  Unless ``disable_env_checking``, RLlib's
     ``check_multiagent_environments`` runs on the single-world env.
+
+    The sampled-step counters (env, episodes, per agent, per module) are added up during
+    a ``sample()`` call and logged once at its end, with the same totals: RLlib's
+    runner logs them per world and agent at every step (2 + 4 N ``log_value`` calls per
+    world-step, ~30 % of a 64-world runner's time in a profile).
     """
+
+    def _increase_sampled_metrics(self, num_steps: int, next_obs: Mapping[str, Any],
+                                  episode: Any) -> int:
+        c = self.__dict__.setdefault("_counts", _Counts())
+        c.env += num_steps
+        c.episodes += int(episode.is_done)
+        for aid in next_obs:
+            c.agents[aid] = c.agents.get(aid, 0) + 1
+            mid = episode.module_for(aid)
+            c.modules[mid] = c.modules.get(mid, 0) + 1
+        return num_steps
+
+    def _sample(self, **kwargs: Any) -> Any:
+        try:
+            return super()._sample(**kwargs)
+        finally:
+            self._flush_counts()
+
+    def _flush_counts(self) -> None:
+        from ray.rllib.utils import metrics as m
+
+        c = self.__dict__.pop("_counts", None)
+        if c is None:
+            return
+        log = self.metrics.log_value
+        if c.env:
+            log(m.NUM_ENV_STEPS_SAMPLED, c.env, reduce="sum")
+            log(m.NUM_ENV_STEPS_SAMPLED_LIFETIME, c.env, reduce="lifetime_sum",
+                with_throughput=True)
+        if c.episodes:
+            log(m.NUM_EPISODES, c.episodes, reduce="sum")
+            log(m.NUM_EPISODES_LIFETIME, c.episodes, reduce="lifetime_sum")
+        for aid, n in c.agents.items():
+            log((m.NUM_AGENT_STEPS_SAMPLED, str(aid)), n, reduce="sum")
+            log((m.NUM_AGENT_STEPS_SAMPLED_LIFETIME, str(aid)), n, reduce="lifetime_sum")
+        for mid, n in c.modules.items():
+            log((m.NUM_MODULE_STEPS_SAMPLED, mid), n, reduce="sum")
+            log((m.NUM_MODULE_STEPS_SAMPLED_LIFETIME, mid), n, reduce="lifetime_sum")
 
     def make_env(self) -> None:
         from ray.rllib.callbacks.utils import make_callback

@@ -151,7 +151,10 @@ def build_ppo_config(cfg: RLlibTrainConfig, seed: int, *,
         runners["custom_resources_per_env_runner"] = dict(env_runner_resources)
     return (
         PPOConfig()
-        .environment(env=AUVCoordMultiAgentEnv, env_config=env_config)
+        # the env clips actions to its Box(-1, 1) itself: RLlib's unsquash would be the
+        # identity (and costs a tree walk per agent and step)
+        .environment(env=AUVCoordMultiAgentEnv, env_config=env_config,
+                     normalize_actions=False, clip_actions=False)
         .framework("torch")
         .env_runners(**runners)
         .multi_agent(policies=set(ids), policy_mapping_fn=mapping,
