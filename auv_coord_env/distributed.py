@@ -2,7 +2,7 @@
 
 * :func:`ray_session` - connect to Ray for the time of a ``with`` block: an existing
   connection is used as it is; ``"local"`` starts a private local instance (``num_cpus``
-  CPUs, no dashboard, on 127.0.0.1) and shuts it down afterwards; ``"auto"`` or
+  CPUs, no dashboard, listening on 127.0.0.1 only) and shuts it down afterwards; ``"auto"`` or
   ``"HOST:PORT"`` joins a running cluster (``ray start --head``) and disconnects
   afterwards.  Usage-statistics reporting is switched off (``RAY_USAGE_STATS_ENABLED=0``)
   unless the caller set the variable.
@@ -46,6 +46,28 @@ def _import_ray() -> Any:
 
 
 @contextlib.contextmanager
+def _loopback_only(ray: Any) -> Iterator[None]:
+    """A local instance on 127.0.0.1 only.  Ray replaces a 127.0.0.1 node address by the
+    machine's own address and then listens there, unless it believes itself limited to one
+    machine (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, read by the processes it starts,
+    and the constant of that name that this process read at import)."""
+    from ray._private import ray_constants
+
+    key = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+    saved_env, saved_flag = os.environ.get(key), ray_constants.ENABLE_RAY_CLUSTER
+    os.environ[key] = "0"
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        yield
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = saved_flag
+        if saved_env is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = saved_env
+
+
+@contextlib.contextmanager
 def ray_session(address: str | None = LOCAL, *, num_cpus: int | None = None
                 ) -> Iterator[Any]:
     """Connect to Ray for the ``with`` block and yield the ``ray`` module.
@@ -68,9 +90,9 @@ def ray_session(address: str | None = LOCAL, *, num_cpus: int | None = None
                                  or num_cpus < 1):
         raise ValueError(f"num_cpus: expected an integer >= 1, got {num_cpus!r}")
     if address in (None, LOCAL):
-        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False,
-                 _node_ip_address="127.0.0.1", logging_level="WARNING",
-                 log_to_driver=False)
+        with _loopback_only(ray):
+            ray.init(address="local", num_cpus=num_cpus, include_dashboard=False,
+                     logging_level="WARNING", log_to_driver=False)
     else:
         if not isinstance(address, str) or not address.strip():
             raise ValueError(f"address: expected 'local', 'auto' or HOST:PORT, got {address!r}")
