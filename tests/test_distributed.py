@@ -21,13 +21,13 @@ ray = pytest.importorskip("ray", reason="the distributed extra (ray[rllib]) is n
 pytest.importorskip("ray.rllib")
 pytest.importorskip("torch")
 
-from auv_coord_env.cli import main as cli_main  # noqa: E402
-from auv_coord_env.distributed import _loopback_only, ray_session, run_tasks  # noqa: E402
-from auv_coord_env.experiments.benchmark import run_benchmark  # noqa: E402
-from auv_coord_env.experiments.robustness import run_robustness  # noqa: E402
-from auv_coord_env.rl.rllib import config as rconf  # noqa: E402
-from auv_coord_env.rl.rllib.policy import RLlibPolicy  # noqa: E402
-from auv_coord_env.rl.rllib.training import (  # noqa: E402
+from auv_coord_env.cli import main as cli_main
+from auv_coord_env.distributed import _loopback_only, ray_session, run_tasks
+from auv_coord_env.experiments.benchmark import run_benchmark
+from auv_coord_env.experiments.robustness import run_robustness
+from auv_coord_env.rl.rllib import config as rconf
+from auv_coord_env.rl.rllib.policy import RLlibPolicy
+from auv_coord_env.rl.rllib.training import (
     build_algorithm,
     env_runner_nodes,
     train_rllib,
@@ -40,7 +40,8 @@ SHORT_ENV = {"episode_duration": 2.0}
 
 
 def _ray_pids() -> set[int]:
-    out = subprocess.run(["ps", "-eo", "pid=,args="], capture_output=True, text=True).stdout
+    out = subprocess.run(["ps", "-eo", "pid=,args="], capture_output=True, text=True,
+                         check=True).stdout
     return {int(line.split(None, 1)[0]) for line in out.splitlines()
             if "raylet" in line or "gcs_server" in line or "ray::" in line}
 

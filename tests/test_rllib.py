@@ -18,23 +18,23 @@ pytest.importorskip("ray.rllib", reason="the distributed extra (ray[rllib]) is n
                     "make distributed (or pip install -e '.[distributed]')")
 pytest.importorskip("torch")
 
-import gymnasium as gym  # noqa: E402
-import torch  # noqa: E402
-from ray.rllib.algorithms.ppo import PPOConfig  # noqa: E402
-from ray.rllib.core.columns import Columns  # noqa: E402
-from ray.rllib.utils.pre_checks.env import check_multiagent_environments  # noqa: E402
+import gymnasium as gym
+import torch
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core.columns import Columns
+from ray.rllib.utils.pre_checks.env import check_multiagent_environments
 
-import auv_coord_env  # noqa: E402
-from auv_coord_env.rl.rllib import config as rconf  # noqa: E402
-from auv_coord_env.rl.rllib.env import (  # noqa: E402
+import auv_coord_env
+from auv_coord_env.rl.rllib import config as rconf
+from auv_coord_env.rl.rllib.env import (
     AUVCoordMultiAgentEnv,
     FleetEnvRunner,
     FleetVectorMultiAgentEnv,
     agent_classes,
 )
-from auv_coord_env.rl.rllib.module import FleetPPOTorchModule  # noqa: E402
-from auv_coord_env.rl.rllib.policy import RLlibPolicy  # noqa: E402
-from auv_coord_env.rl.rllib.training import build_ppo_config, module_ids  # noqa: E402
+from auv_coord_env.rl.rllib.module import FleetPPOTorchModule
+from auv_coord_env.rl.rllib.policy import RLlibPolicy
+from auv_coord_env.rl.rllib.training import build_ppo_config, module_ids
 
 SHORT = {"preset": "paper", "initial_depth_range": [5.0, 15.0], "episode_duration": 2.0}
 #: the faults of the benchmark's paper_faults (noise, delay, loss, switching, current)
@@ -92,7 +92,7 @@ def test_same_observations_and_rewards_as_parallel_env(extra):
 
 def test_global_state_observation_is_the_core_state():
     env = AUVCoordMultiAgentEnv({**SHORT, "global_state": True})
-    obs, _ = env.reset(seed=3)
+    env.reset(seed=3)
     o, *_ = env.step({a: np.zeros(3) for a in env.possible_agents})
     for a in env.possible_agents:
         np.testing.assert_array_equal(o[a]["state"], env.core.global_state()[0])

@@ -208,7 +208,7 @@ def resolve_rllib_config(
         with p.open() as fh:
             data, where = yaml_load(fh), repr(str(p))
         if not isinstance(data, dict):
-            raise ValueError(f"config: {where} must be a mapping of env id -> section")
+            raise TypeError(f"config: {where} must be a mapping of env id -> section")
     if env not in data:
         raise ValueError(f"config: {where} has no section for env {env!r}; "
                          f"sections: {sorted(data)}")

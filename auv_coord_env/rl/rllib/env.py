@@ -378,6 +378,6 @@ class FleetEnvRunner(MultiAgentEnvRunner):
             "on_environment_created",
             callbacks_objects=self._callbacks,
             callbacks_functions=self.config.callbacks_on_environment_created,
-            kwargs=dict(env_runner=self, metrics_logger=self.metrics, env=self.env.unwrapped,
-                        env_context=env_ctx),
+            kwargs={"env_runner": self, "metrics_logger": self.metrics,
+                    "env": self.env.unwrapped, "env_context": env_ctx},
         )

@@ -32,6 +32,7 @@ Clipped to [-10, 10] after scaling.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from typing import Any
 
@@ -88,7 +89,7 @@ def state_scales(n_vehicles: int, message_dim: int, duration: float) -> list[flo
 
 def _mlp(sizes: Sequence[int], activation: Any) -> Any:
     layers: list[Any] = []
-    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+    for i, (a, b) in enumerate(itertools.pairwise(sizes)):
         layers.append(nn.Linear(a, b))
         if i < len(sizes) - 2:
             layers.append(activation())

@@ -74,7 +74,7 @@ class RLlibPolicy:
         self.config = config
         self.path = path
         dims = set()
-        for mid, m in self.modules.items():
+        for m in self.modules.values():
             space = m.observation_space
             obs_space = space["obs"] if isinstance(space, gym.spaces.Dict) else space
             dims.add((int(obs_space.shape[0]), int(m.action_space.shape[0])))
