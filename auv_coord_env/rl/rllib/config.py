@@ -29,8 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import ACTIVATIONS
-from ._api import MULTI_AGENT_ENV_ID, merge_env_kwargs, yaml_load
+from ._api import ACTIVATIONS, MULTI_AGENT_ENV_ID, merge_env_kwargs, yaml_load
 
 __all__ = [
     "ENGINE",

@@ -269,7 +269,8 @@ class FleetVectorMultiAgentEnv(VectorMultiAgentEnv):
         self._w.seed(seed)
         snap = self.core.reset(self._w.rng)
         self._w.pending[:] = False
-        return self._w.obs_dicts(snap.obs, range(self.num_envs)), [{}] * self.num_envs
+        return (self._w.obs_dicts(snap.obs, range(self.num_envs)),
+                [{} for _ in range(self.num_envs)])
 
     def step(self, actions: list[Mapping[str, Any]]):
         """One compiled step of all B worlds: ``actions`` is one {agent: action} per world

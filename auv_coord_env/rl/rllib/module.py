@@ -44,7 +44,7 @@ from ray.rllib.core.rl_module.apis.value_function_api import ValueFunctionAPI
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from torch import nn
 
-from ..config import ACTIVATIONS
+from ._api import ACTIVATIONS, STATE_NAMES
 
 __all__ = ["CLIP", "FleetPPOTorchModule", "observation_scales", "state_scales"]
 
@@ -76,8 +76,6 @@ def state_scales(n_vehicles: int, message_dim: int, duration: float) -> list[flo
     """A scale per entry of ``core.global_state()``: x (N x 6: u, w, q, x, z, theta),
     rudder (N), message (N x M), z_d, dz_d/dt, t (the order of ``FleetCore.global_state``;
     the plant's state order is ``dynamics.plant.STATE_NAMES``)."""
-    from ...dynamics.plant import STATE_NAMES
-
     per_state = {"u": 2.0, "w": 0.3, "q": 0.1, "x": 100.0, "z": 20.0, "theta": 0.3}
     missing = sorted(set(STATE_NAMES) - set(per_state))
     if missing:
