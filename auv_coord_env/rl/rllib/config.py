@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -178,7 +179,7 @@ def resolve_rllib_config(
     algo: str,
     env: str,
     *,
-    config: str | Path | Mapping[str, Any] | None = None,
+    config: str | os.PathLike | Mapping[str, Any] | None = None,
     timesteps: int | None = None,
     n_envs: int | None = None,
     num_env_runners: int | None = None,

@@ -93,7 +93,7 @@ def agent_classes(config: EnvConfig) -> dict[str, str]:
 
 
 def _spaces(core: FleetCore, names: list[str], global_state: bool
-            ) -> tuple[dict[str, gym.Space], dict[str, gym.Space]]:
+            ) -> tuple[dict[Any, gym.Space], dict[Any, gym.Space]]:
     """Per-agent observation and action spaces (one object shared by all agents)."""
     low, high = core.layout.bounds()
     obs: gym.Space = gym.spaces.Box(low, high, dtype=np.float64)
@@ -204,7 +204,7 @@ class AUVCoordMultiAgentEnv(MultiAgentEnv):
         self.agents = list(self.possible_agents)
         return self._w.obs_dicts(snap.obs, (0,))[0], {}
 
-    def step(self, action_dict: Mapping[str, Any]):
+    def step(self, action_dict: Mapping[Any, Any]):
         if self._ended:
             raise RuntimeError("step() called after the episode ended (or before reset()): "
                                "call reset()")
@@ -253,8 +253,9 @@ class FleetVectorMultiAgentEnv(VectorMultiAgentEnv):
         self.names = self._w.names
         self.single_env = AUVCoordMultiAgentEnv(config)
         self.envs = [self.single_env] * self.num_envs
-        self.single_observation_spaces = self.single_env.observation_spaces
-        self.single_action_spaces = self.single_env.action_spaces
+        # (RLlib types these with AgentID = Hashable on the env, str on the vector env)
+        self.single_observation_spaces = self.single_env.observation_spaces  # type: ignore
+        self.single_action_spaces = self.single_env.action_spaces  # type: ignore
         self.single_observation_space = gym.spaces.Dict(self.single_observation_spaces)
         self.single_action_space = gym.spaces.Dict(self.single_action_spaces)
         self.metadata = {"autoreset_mode": "next_step"}
@@ -272,7 +273,7 @@ class FleetVectorMultiAgentEnv(VectorMultiAgentEnv):
         return (self._w.obs_dicts(snap.obs, range(self.num_envs)),
                 [{} for _ in range(self.num_envs)])
 
-    def step(self, actions: list[Mapping[str, Any]]):
+    def step(self, actions: list[Mapping[str, Any]]):  # type: ignore[override]
         """One compiled step of all B worlds: ``actions`` is one {agent: action} per world
         (empty for a world that ended at the last step: it is reset now)."""
         if len(actions) != self.num_envs:

@@ -98,12 +98,13 @@ class FleetPPOTorchModule(TorchRLModule, ValueFunctionAPI):
     """Gaussian policy of the own observation, critic of it or of [state, obs] (module doc)."""
 
     def setup(self) -> None:
-        mc = dict(self.model_config or {})
-        space = self.observation_space
+        mc: dict[str, Any] = dict(self.model_config or {})  # type: ignore[arg-type]
+        space: Any = self.observation_space
         self.central = isinstance(space, gym.spaces.Dict)
         obs_space = space["obs"] if self.central else space
         obs_dim = int(obs_space.shape[0])
-        act_dim = int(self.action_space.shape[0])
+        act_space: Any = self.action_space
+        act_dim = int(act_space.shape[0])
         act = getattr(nn, ACTIVATIONS[mc.get("activation", "tanh")])
         obs_scale = mc.get("obs_scale") or [1.0] * obs_dim
         if len(obs_scale) != obs_dim:

@@ -74,10 +74,12 @@ class RLlibPolicy:
         self.config = config
         self.path = path
         dims = set()
-        for m in self.modules.values():
-            space = m.observation_space
-            obs_space = space["obs"] if isinstance(space, gym.spaces.Dict) else space
-            dims.add((int(obs_space.shape[0]), int(m.action_space.shape[0])))
+        for mid, m in self.modules.items():
+            space, act = m.observation_space, m.action_space
+            obs_space: Any = space["obs"] if isinstance(space, gym.spaces.Dict) else space
+            if obs_space is None or act is None or act.shape is None:
+                raise ValueError(f"modules: module {mid!r} has no observation/action space")
+            dims.add((int(obs_space.shape[0]), int(act.shape[0])))
             m.eval()
         if len(dims) != 1:
             raise ValueError(f"modules: observation/action sizes differ between modules: {dims}")
