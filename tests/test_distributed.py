@@ -196,3 +196,17 @@ def test_rllib_train_cli_rejects_what_it_does_not_support(tmp_path, capsys):
                      "--out", str(tmp_path / "x")])
     assert code == 2 and "supports ['ppo']" in capsys.readouterr().err
     assert not Path(tmp_path / "x" / "checkpoint").exists()
+
+
+def test_ray_flag_of_benchmark_and_robustness():
+    from auv_coord_env.cli import build_parser
+
+    parse = build_parser().parse_args
+    base = ["--policies", "pid", "--out", "x"]
+    assert parse(["benchmark", *base]).ray is None  # local, no Ray
+    assert parse(["benchmark", *base, "--ray"]).ray == "local"
+    assert parse(["robustness", *base, "--ray", "auto"]).ray == "auto"
+    assert parse(["robustness", *base, "--ray", "127.0.0.1:6379"]).ray == "127.0.0.1:6379"
+    args = parse(["train", "--engine", "rllib", "--algo", "ppo", "--env", "auv_coord_v0",
+                  "--num-env-runners", "4", "--address", "auto", "--out", "x"])
+    assert (args.engine, args.num_env_runners, args.address) == ("rllib", 4, "auto")
