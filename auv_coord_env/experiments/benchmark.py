@@ -21,6 +21,7 @@ Policies (:func:`scripted_policies`, or a learned one):
 ``pid``        the tuned cascaded PID (``docs/baselines.md``)
 ``ppo:PATH``   a trained run directory or model zip (:class:`~auv_coord_env.rl.policy.LearnedPolicy`)
 ``sac:PATH``   the same for SAC
+``rllib:DIR``  an RLlib run or checkpoint directory (:class:`~auv_coord_env.rl.rllib.policy.RLlibPolicy`)
 =============  ====================================================================
 
 Scenarios (:func:`resolve_scenario`): a shipped scenario name (``configs/scenarios/``:
@@ -63,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from .. import metrics
+from ..distributed import run_tasks  # imports ray only when given an address
 from ..dynamics.vehicle import Vehicle, get_vehicle
 from ..envs.config import EnvConfig, load_scenario
 from ..envs.core import FleetCore
@@ -95,7 +97,7 @@ __all__ = [
 ]
 
 #: Prefixes of learned policies, ``<prefix>:PATH``.
-LEARNED_PREFIXES: tuple[str, ...] = ("ppo", "sac")
+LEARNED_PREFIXES: tuple[str, ...] = ("ppo", "sac", "rllib")
 
 #: The benchmark's initial-depth range [m]: every episode draws each vehicle's initial
 #: depth uniformly from it, from the episode's seed (``initial_depth_range=None``: each
@@ -383,6 +385,8 @@ def resolve_policy(spec: str) -> PolicySpec:
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"policies: {name!r}: no run directory or model file {path!r}")
+    if prefix == "rllib":  # an RLlib checkpoint: read without a Ray cluster
+        return PolicySpec(name, prefix, p, _load_rllib(name, p))
     try:
         from ..rl.policy import LearnedPolicy
 
@@ -399,6 +403,17 @@ def resolve_policy(spec: str) -> PolicySpec:
         raise ValueError(f"policies: {name!r}: the run at {path!r} was trained with {algo!r}, "
                          f"not {prefix!r}; use {algo}:{path}")
     return PolicySpec(name, prefix, p, learned)
+
+
+def _load_rllib(name: str, path: Path) -> Any:
+    try:
+        from ..rl.rllib.policy import RLlibPolicy
+    except ImportError as exc:
+        raise ImportError(
+            f"policies: {name!r} needs ray[rllib] and torch (pip install torch==2.13.0, then "
+            f"pip install -e '.[distributed]'): {exc}"
+        ) from exc
+    return RLlibPolicy.load(path)
 
 
 #: In a policy list: every scripted policy (:func:`scripted_policies`).
@@ -504,6 +519,39 @@ def episode_metrics(ep: Episode, rudder_limit: float, band: float = SETTLE_BAND
     return m
 
 
+@dataclass(frozen=True)
+class BenchmarkUnit:
+    """One unit of work of the benchmark: a policy's ``episodes`` seeded episodes of one
+    scenario (a Ray task under ``--ray``); ``keep`` logs are returned for the figures."""
+
+    policy: PolicySpec
+    scenario: BenchmarkScenario
+    episodes: int
+    seed: int
+    batch: bool
+    band: float
+    keep: int
+
+
+def fly_benchmark_unit(unit: BenchmarkUnit
+                       ) -> tuple[list[dict[str, Any]], list[Episode]] | str:
+    """The ``results.csv`` rows of one unit and its first ``keep`` logs, or the reason
+    (a string) why the policy cannot act in the scenario."""
+    spec, sc = unit.policy, unit.scenario
+    try:
+        eps = run_episodes(spec, sc, unit.episodes, unit.seed, batch=unit.batch)
+    except NotApplicable as exc:
+        return str(exc)
+    limit = float(min(v.rudder_limit for v in sc.config.vehicles))
+    rows = []
+    for e, log in enumerate(eps):
+        row = {"policy": spec.name, "scenario": sc.name, "episode": e, "seed": log.seed,
+               "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths)}
+        row.update(episode_metrics(log, limit, unit.band))
+        rows.append({c: row.get(c) for c in CSV_COLUMNS})
+    return rows, eps[:unit.keep]
+
+
 # ------------------------------------------------------------------ results
 @dataclass
 class BenchmarkResult:
@@ -537,6 +585,7 @@ def run_benchmark(
     plot_episodes: int = 1,
     progress: Callable[[str], None] | None = None,
     command: str | None = None,
+    ray: str | None = None,
 ) -> BenchmarkResult:
     """Fly every policy on the same seeded episodes of every scenario; optionally write DIR.
 
@@ -575,6 +624,10 @@ def run_benchmark(
         Called with a line per finished (policy, scenario), e.g. ``print``.
     command
         The command line, recorded in ``summary.md``.
+    ray
+        None: fly here.  A Ray address (``"local"``, ``"auto"``, ``HOST:PORT``): one Ray
+        task per policy and scenario (:func:`~auv_coord_env.distributed.run_tasks`); the
+        rows are those of the local run, in the same order.
 
     Raises
     ------
@@ -607,26 +660,24 @@ def run_benchmark(
     rows: list[dict[str, Any]] = []
     skipped: list[tuple[str, str, str]] = []
     logs: dict[tuple[str, str], list[Episode]] = {}
-    for sc in scs:
-        limit = float(min(v.rudder_limit for v in sc.config.vehicles))
-        for spec in resolved:
-            try:
-                eps = run_episodes(spec, sc, episodes, seed, batch=batch)
-            except NotApplicable as exc:
-                skipped.append((spec.name, sc.name, str(exc)))
-                if progress:
-                    progress(f"skipped {exc}")
-                continue
-            for e, log in enumerate(eps):
-                row = {"policy": spec.name, "scenario": sc.name, "episode": e, "seed": log.seed,
-                       "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths)}
-                row.update(episode_metrics(log, limit, band))
-                rows.append({c: row.get(c) for c in CSV_COLUMNS})
-            logs[(sc.name, spec.name)] = eps[:plot_episodes]
+    units = [BenchmarkUnit(spec, sc, episodes, seed, batch, band, plot_episodes)
+             for sc in scs for spec in resolved]
+
+    def collect(i: int, outcome: tuple[list[dict[str, Any]], list[Episode]] | str) -> None:
+        spec, sc = units[i].policy, units[i].scenario
+        if isinstance(outcome, str):  # NotApplicable
+            skipped.append((spec.name, sc.name, outcome))
             if progress:
-                ok = sum(r["success"] for r in rows[-episodes:])
-                progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
-                         f"{ok}/{episodes}")
+                progress(f"skipped {outcome}")
+            return
+        unit_rows, logs[(sc.name, spec.name)] = outcome
+        rows.extend(unit_rows)
+        if progress:
+            ok = sum(r["success"] for r in unit_rows)
+            progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
+                     f"{ok}/{episodes}")
+
+    run_tasks(fly_benchmark_unit, units, ray, on_result=collect)
     if not rows:
         raise ValueError(f"no policy can run in these scenarios: {skipped}")
     settings = {
