@@ -332,9 +332,9 @@ class SMCPolicy(ScriptedPolicy):
 class ASMCPolicy(SMCPolicy):
     """The paper's adaptive SMC, eqs. (64)-(65), as a policy.
 
-    ``adaptation.adaptation_signal`` must be local: ``"xi"`` (default; the paper's
-    ``(L^{-1} S)_i``, which vehicle i computes from its own data) or ``"surface"``.
-    ``"centralised"`` needs every vehicle's surface and raises ``ValueError``.
+    ``adaptation.adaptation_signal`` must be local: ``"xi"`` (default; ``(L^{-1} S)_i``,
+    which vehicle i computes from its own data) or ``"surface"``.  ``"centralised"``
+    (the proof's ``(L^{-T} S)_i``) needs every vehicle's surface and raises ``ValueError``.
     """
 
     def __init__(
@@ -347,9 +347,9 @@ class ASMCPolicy(SMCPolicy):
         _check_type("adaptation", adaptation, AdaptationGains)
         if adaptation.adaptation_signal == "centralised":
             raise ValueError(
-                "adaptation.adaptation_signal: 'centralised' solves L^-1 S over the whole "
-                "fleet and cannot be computed from one agent's observation; use 'xi' (the "
-                "paper's law, computed locally) or 'surface'"
+                "adaptation.adaptation_signal: 'centralised' solves (L^-T S)_i over the "
+                "whole fleet and cannot be computed from one agent's observation; use 'xi' "
+                "(L^-1 S, computed locally) or 'surface'"
             )
         self.adaptation = adaptation
 

@@ -18,6 +18,7 @@ from auv_coord_env.control import (
     SlidingModeController,
     SMCGains,
     encode_message,
+    paper_adaptation_signal,
 )
 from auv_coord_env.control.smc import _critically_damped_step
 from auv_coord_env.dynamics import PAPER_AUV
@@ -217,6 +218,55 @@ def test_adaptive_estimates_respect_projection():
     assert np.any(est["n_hat"] > 0)  # it did adapt
 
 
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(2, 8), seed=st.integers(0, 2**31 - 1))
+def test_paper_adaptation_signal_is_the_proofs_cross_term(n, seed):
+    # (65)-(72): S^T L^-1 (a_tilde y) = sum_i sigma_i a_tilde_i y_i needs sigma = L^-T S
+    # (a column of L^-1 per vehicle), not the distributed L^-1 S = xi.
+    rng = np.random.default_rng(seed)
+    g = random_spanning_tree(n, rng)
+    lf = g.normalized_laplacian[1:, 1:]
+    s, y = rng.normal(size=(2, 3, n))  # 3 worlds
+    sigma = paper_adaptation_signal(s, lf)
+    assert sigma.shape == (3, n)
+    linv = np.linalg.inv(lf)
+    np.testing.assert_allclose(np.sum(sigma * y, axis=-1),
+                               np.einsum("bi,ij,bj->b", s, linv, y), atol=1e-10)
+
+
+def test_paper_signal_differs_from_xi_on_figure1():
+    lf = figure1().normalized_laplacian[1:, 1:]
+    # L^-1 = [[1, 0, 0], [1, 1, 0], [1, 0.5, 1]] (v2 hears v1, v3 hears v1 and v2)
+    s = np.array([0.0, 0.0, 1.0])  # only vehicle 3 (nobody listens to it) is off its surface
+    # L^-1 S (= xi) keeps it to vehicle 3; the proof's L^-T S also makes vehicles 1 and
+    # 2, whom vehicle 3 listens to, adapt on vehicle 3's surface
+    np.testing.assert_allclose(np.linalg.solve(lf, s), [0.0, 0.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(paper_adaptation_signal(s, lf), [1.0, 0.5, 1.0], atol=1e-15)
+
+
+def test_anti_windup_pauses_adaptation_while_the_command_saturates():
+    g = chain(2)
+    own = _own([U0, U0], [0.2, -0.2], [0.05, -0.05], [10.0, 12.0], [0.2, -0.2])
+    inbox = _inbox(g, [10.0, 12.0], [0, 0], [0.2, -0.2], [0.05, -0.05], [0, 0], [0, 0])
+    est = {}
+    for limit in (math.inf, 100.0, 1e-9):
+        c = AdaptiveSlidingModeController(
+            MODEL, smc=SMCGains(boundary_layer=0.5),
+            adaptation=AdaptationGains(anti_windup_limit=limit))
+        c.reset((1, 2))
+        before = c.estimates
+        out = c.compute(own, inbox, 0.05)
+        est[limit] = c.estimates
+        moved = [not np.array_equal(est[limit][k], before[k]) for k in before]
+        saturated = np.abs(out.rudder) > limit
+        if limit == 1e-9:
+            assert saturated.all() and not any(moved)  # frozen while saturated
+        else:
+            assert not saturated.any() and all(moved)
+    for k in est[math.inf]:  # a limit that does not bind changes nothing
+        np.testing.assert_array_equal(est[100.0][k], est[math.inf][k])
+
+
 def test_adaptive_c_hat_moves_the_right_way_for_a_weak_rudder():
     # If the rudder is weaker than modelled, |c| should grow.  Closed loop on the
     # paper model q_dot = a Y + b_true delta with b_true = 0.5 b, single vehicle.
@@ -252,6 +302,8 @@ def test_adaptive_c_hat_moves_the_right_way_for_a_weak_rudder():
         (lambda: AdaptationGains(k2=-1.0), "k2"),
         (lambda: AdaptationGains(c_bounds=(2.0, 3.0)), "c_bounds"),
         (lambda: AdaptationGains(adaptation_signal="global"), "adaptation_signal"),
+        (lambda: AdaptationGains(anti_windup_limit=0.0), "anti_windup_limit"),
+        (lambda: AdaptationGains(anti_windup_limit=float("nan")), "anti_windup_limit"),
     ],
 )
 def test_bad_gains_name_the_parameter(factory, match):

@@ -2,14 +2,14 @@
 
 Each test checks a physical or statistical property (decay laws, invariances,
 stationary statistics, exact shifts), not a remembered number.  The plant's
-native ``current`` argument comes from ``/tmp/plant_current.patch``; the tests
-that need it are skipped until the lead applies it.
+``current`` argument is checked against an independent implementation of the same
+relative-velocity model written here on top of the still-water plant
+(:func:`dynamics_with_current`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 
 import numpy as np
@@ -25,19 +25,44 @@ from auv_coord_env.faults.disturbances import (
     OceanCurrent,
     PitchMomentDisturbance,
     SensorNoise,
-    body_relative_velocity,
-    current_in_body,
-    dynamics_with_current,
 )
 from auv_coord_env.faults.mismatch import HYDRODYNAMIC_FIELDS, ModelMismatch
 
 U, W, Q, X, Z, TH = range(6)
 P = coefficients(PAPER_AUV)
 U0 = PAPER_AUV.cruise_speed
-PLANT_HAS_CURRENT = "current" in inspect.signature(plant.dynamics).parameters
-needs_patch = pytest.mark.skipif(
-    not PLANT_HAS_CURRENT, reason="plant.dynamics has no `current` (apply /tmp/plant_current.patch)"
-)
+
+
+# ------------------------------------------------- an independent current model
+def current_in_body(theta: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """``v_c^b = R(theta)^T v_c^n`` [m/s], shape ``(..., 2)`` (u_c, w_c)."""
+    c, s = np.cos(theta), np.sin(theta)
+    vn, vd = current[..., 0], current[..., 1]
+    return np.stack((c * vn - s * vd, s * vn + c * vd), axis=-1)
+
+
+def body_relative_velocity(x: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """``[u_r, w_r] = [u, w] - R^T v_c``, shape ``(..., 2)``."""
+    return x[..., [U, W]] - current_in_body(x[..., TH], current)
+
+
+def dynamics_with_current(t, x, delta, params, current, external=None):
+    """The relative-velocity model (Fossen 2011, sec. 8.3) built on the still-water
+    plant: forces at ``v_r``, ``v_dot = v_r_dot + [-q w_c, q u_c]``, kinematics on the
+    velocity over ground.  The reference for the plant's native ``current``."""
+    vc = current_in_body(x[..., TH], current)
+    xr = np.array(x, dtype=float, copy=True)
+    xr[..., U] = x[..., U] - vc[..., 0]
+    xr[..., W] = x[..., W] - vc[..., 1]
+    out = dynamics(t, xr, delta, params, external)
+    q = x[..., Q]
+    out[..., U] -= q * vc[..., 1]
+    out[..., W] += q * vc[..., 0]
+    u, w, th = x[..., U], x[..., W], x[..., TH]
+    c, s = np.cos(th), np.sin(th)
+    out[..., X] = u * c + w * s
+    out[..., Z] = -u * s + w * c
+    return out
 
 
 def random_states(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
@@ -368,8 +393,7 @@ def test_ocean_current_profile():
         OceanCurrent(north=0.1, profile_depths=(0.0,), profile_north=(0.2,))
 
 
-@needs_patch
-def test_patched_plant_current_matches_reference_and_is_bit_identical_when_off():
+def test_plant_current_matches_the_reference_and_is_bit_identical_when_off():
     rng = np.random.default_rng(11)
     x = random_states(rng, (3, 4))
     delta = rng.uniform(-0.2, 0.2, (3, 4))

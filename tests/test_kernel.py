@@ -174,8 +174,8 @@ def test_chunked_one_model_path_equals_per_vehicle_path(needs_numba, rate_limit,
                       parallel=parallel)
     rows = np.ascontiguousarray(np.repeat(packed.table, m, axis=0))
     x_out, r_out = np.empty((m, 6)), np.empty(m)
-    K._step_serial(x, rudder, command, rows, K._NO_EXTERNAL, False, packed.rate_limited,
-                   DT / 3, 3, x_out, r_out)
+    K._step_serial(x, rudder, command, rows, K._NO_EXTERNAL, False, K._NO_CURRENT, False,
+                   packed.rate_limited, DT / 3, 3, x_out, r_out)
     np.testing.assert_array_equal(got[0], x_out)
     np.testing.assert_array_equal(got[1], r_out)
     assert_same(got, step(x, rudder, command, params, DT, 3))
@@ -300,16 +300,82 @@ def test_module_imports_without_numba():
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 
-def test_current_takes_the_numpy_path_and_equals_integrate_step():
-    from auv_coord_env.dynamics import PAPER_AUV, coefficients, level_flight_state
-    from auv_coord_env.dynamics.integrate import step
-    from auv_coord_env.dynamics.kernel import fast_step
+def test_current_on_the_compiled_path_equals_integrate_step(needs_numba):
+    """The water current (relative-velocity form) on the kernel: one model and one per
+    world and vehicle (model mismatch), with and without an external force."""
+    rng = np.random.default_rng(12)
+    for params, shape in ((coefficients(PAPER_AUV), (2, 3)), (coefficients(mixed_fleet(4)), (4, 3))):
+        x = perturbed_state(shape, rng)
+        current = np.stack((rng.uniform(-0.5, 0.5, shape), rng.uniform(-0.05, 0.05, shape)), -1)
+        cmd = rng.uniform(-0.3, 0.3, shape)
+        rudder = rng.uniform(-0.1, 0.1, shape)
+        for external in (None, rng.normal(0.0, [50.0, 200.0, 500.0], shape + (3,))):
+            got = K.fast_step(x, rudder, cmd, params, 0.05, 2, external=external,
+                              current=current, backend="numba")
+            assert_same(got, step(x, rudder, cmd, params, 0.05, 2, external=external,
+                                  current=current))
+            still = K.fast_step(x, rudder, cmd, params, 0.05, 2, external=external,
+                                backend="numba")
+            assert np.max(np.abs(got[0] - still[0])) > 1e-4  # the current acts
 
-    params = coefficients(PAPER_AUV)
-    x = level_flight_state((2, 3), PAPER_AUV.cruise_speed, 10.0)
-    current = np.broadcast_to(np.array([0.5, 0.05]), (2, 3, 2))
-    cmd = np.full((2, 3), 0.02)
-    a = fast_step(x, np.zeros((2, 3)), cmd, params, 0.05, 2, current=current)
-    b = step(x, np.zeros((2, 3)), cmd, params, 0.05, 2, current=current)
-    np.testing.assert_array_equal(a[0], b[0])
-    assert not np.array_equal(a[0], fast_step(x, np.zeros((2, 3)), cmd, params, 0.05, 2)[0])
+
+def test_current_200_steps_with_per_world_plants(needs_numba):
+    """A depth-varying current re-evaluated every step, per-world plants, rate limits."""
+    rng = np.random.default_rng(13)
+    slow = PAPER_AUV.replace(rudder_rate_limit=0.3)
+    fleet = [[slow.scaled(M_uw=rng.uniform(0.8, 1.2)) for _ in range(3)] for _ in range(3)]
+    params = coefficients(fleet)
+    x_np = x_nb = perturbed_state((3, 3), rng)
+    r_np = r_nb = np.zeros((3, 3))
+    worst = 0.0
+    for k in range(200):
+        command = 0.3 * np.sin(0.05 * k + np.arange(9).reshape(3, 3))
+        cur = np.stack((-0.1 - 0.01 * x_np[..., 4], np.full((3, 3), 0.02)), axis=-1)
+        x_np, r_np = step(x_np, r_np, command, params, 0.05, 2, current=cur)
+        x_nb, r_nb = K.fast_step(x_nb, r_nb, command, params, 0.05, 2, current=cur,
+                                 backend="numba")
+        worst = max(worst, float(np.max(np.abs(x_nb - x_np) / (1.0 + np.abs(x_np)))))
+    assert np.all(np.isfinite(x_np)) and worst <= 1e-12
+    assert_same((x_nb, r_nb), (x_np, r_np))
+
+
+# ------------------------------------------------- the fault path of FleetCore
+@pytest.mark.parametrize("scenario", ["chain5_faults", "random_tree10_faults",
+                                      "cycles20_faults"])
+def test_fleet_core_fault_path_runs_the_kernel_and_equals_numpy(needs_numba, scenario,
+                                                                monkeypatch):
+    """A faulty config's plant step (delay, waves, current, per-world plants from the
+    model mismatch) goes through the compiled kernel and gives the numpy path's
+    trajectories (backend="numpy" keeps the reference)."""
+    from auv_coord_env.envs.config import EnvConfig
+    from auv_coord_env.envs.core import FleetCore
+
+    cfg = EnvConfig.from_kwargs(scenario=scenario)
+    ref = FleetCore(cfg, n_worlds=3, backend="numpy")
+    fast = FleetCore(cfg, n_worlds=3)
+    for core in (ref, fast):
+        core.reset(np.random.default_rng(5))
+    rng = np.random.default_rng(6)
+    actions = rng.uniform(-0.5, 0.5, (40,) + ref._action_shape)
+
+    def no_numpy(*args, **kwargs):
+        raise AssertionError("the numpy plant step ran on the auto path")
+
+    for a in actions:
+        r = ref.step(a)
+        with monkeypatch.context() as m:
+            m.setattr(K, "_numpy_step", no_numpy)
+            f = fast.step(a)
+        np.testing.assert_allclose(fast.x, ref.x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f.obs, r.obs, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f.reward, r.reward, rtol=1e-12, atol=1e-12)
+    assert np.all(np.isfinite(ref.x))
+
+
+def test_kernel_cache_stamp_covers_the_equations(needs_numba):
+    """numba checks only the decorated function's file; the kernels inline
+    dynamics/equations.py, whose source is folded into their cache stamp."""
+    from auv_coord_env.dynamics import equations
+
+    stamp = K._step_serial._cache._cache_file._source_stamp
+    assert isinstance(stamp, tuple) and stamp[1] == K._source_digest(equations)

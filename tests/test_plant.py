@@ -137,7 +137,7 @@ def reference_dynamics(x: np.ndarray, delta: float, v) -> np.ndarray:
     )
     hydro = np.array(
         [
-            v.thrust + v.X_uu * u * abs(u) + v.X_wq * w * q,
+            v.thrust + v.X_uu * u * abs(u) + v.X_wq * w * q + v.X_qq * q * q,
             0.0,
             v.Z_uw * u * w
             + v.Z_uq * u * q
@@ -275,7 +275,7 @@ def test_pitch_disturbance_decays_and_depth_is_not_restored() -> None:
     dz_pred = jac[Z, WQT] @ np.linalg.solve(-a, np.array([0.0, 0.0, 5 * DEG]))
     dz = traj[:, Z] - x0[Z]
     assert dz_pred < -5.0
-    assert dz[-1] == pytest.approx(dz_pred, rel=0.01)  # measured: -8.7607 vs -8.7608 m
+    assert dz[-1] == pytest.approx(dz_pred, rel=0.01)  # measured: -8.7605 vs -8.7608 m
     assert abs(dz[-1] - dz[t == 100.0][0]) < 0.01  # stays changed: nothing restores depth
     assert abs(dynamics(0.0, traj[-1], 0.0, P)[Z]) < 1e-6
 
@@ -381,7 +381,7 @@ def test_rk4_matches_dop853_over_60_s() -> None:
         assert sol.success
         ref = sol.y[:, -1]
     err = np.abs(x - ref)
-    # measured ~2e-9 in z and <= 2e-11 elsewhere (docs/plant.md)
+    # measured ~3e-9 in z and x, <= 3e-12 elsewhere (docs/plant.md)
     assert np.all(err < 1e-6), err
     assert abs(ref[TH]) > 0.05  # the manoeuvre actually moved the vehicle
 

@@ -11,7 +11,12 @@ import pytest
 
 from auv_coord_env.cli import main
 from auv_coord_env.control import AdaptationGains
-from auv_coord_env.experiments.reproduce import PaperSetup, run_paper, uncertain_plant
+from auv_coord_env.experiments.reproduce import (
+    PaperSetup,
+    reaching_time,
+    run_paper,
+    uncertain_plant,
+)
 from auv_coord_env.dynamics import PAPER_AUV
 
 METRIC_KEYS = {
@@ -60,18 +65,38 @@ def test_pitches_tend_to_zero_at_the_common_depth(reproduction):
     assert doc["variants"]["asmc_boundary_layer"]["final_pitch_deg"] < 0.5
 
 
-def test_paper_centralised_adaptation_equals_its_local_form():
-    # (65) with sigma = (L^-1 S)_i, solved over the fleet, and the same law computed
-    # locally as xi_i (eq. 54): identical trajectories.
-    setup = PaperSetup(duration=60.0)
-    bl = dataclasses.replace(setup.smc, boundary_layer=setup.boundary_layer)
-    results = {}
-    for signal in ("xi", "centralised"):
-        s = dataclasses.replace(
-            setup, smc=bl, adaptation=AdaptationGains(adaptation_signal=signal)
-        )
-        results[signal] = run_paper(s)["asmc"]
-    np.testing.assert_allclose(results["xi"].x, results["centralised"].x, atol=1e-9, rtol=0)
+def test_the_proofs_centralised_signal_is_a_different_law_that_also_converges(reproduction):
+    # (65) with the proof's sigma = (L^-T S)_i, solved over the fleet, against the
+    # distributed default sigma = L^-1 S = xi: not the same law, both reach the depth.
+    _, doc = reproduction
+    local = doc["variants"]["asmc_boundary_layer"]
+    central = doc["variants"]["asmc_boundary_layer_centralised"]
+    assert central["final_depth_error_m"] < 0.1
+    assert abs(central["depth_iae_m_s"] - local["depth_iae_m_s"]) > 1.0
+
+
+def test_started_off_the_surface_every_law_reaches_it_within_a_second(reproduction):
+    # Section 5's "12 s (SMC) / 6 s (adaptive SMC)": from a 5 deg pitch, S(0) != 0, and
+    # the surfaces reach the 0.02 band in well under a second; the boundary layer keeps
+    # them there, the sampled sgn law chatters out again.
+    _, doc = reproduction
+    block = doc["initial_pitch"]
+    assert block["pitch_deg"] == pytest.approx(5.0)
+    for name, m in block["runs"].items():
+        assert m["max_abs_initial_surface"] > 0.05, name
+        assert m["surface_reaching_time_s"] is not None and m["surface_reaching_time_s"] < 1.0
+        assert m["finite"] and m["max_abs_rudder_deg"] <= 15.0 + 1e-9, name
+    for name in ("smc_boundary_layer", "asmc_boundary_layer"):
+        assert block["runs"][name]["surface_convergence_time_s"] < 1.0, name
+    for name in ("smc", "asmc"):
+        assert block["runs"][name]["surface_convergence_time_s"] is None, name
+
+
+def test_reaching_time_is_the_last_first_entry():
+    t = np.arange(5) * 0.5
+    s = np.array([[0.1, 0.0], [0.05, 0.3], [0.01, 0.01], [0.5, 0.0], [0.0, 0.0]])
+    assert reaching_time(t, s, 0.02) == 1.0  # vehicle 0 at t = 1.0, vehicle 1 at t = 0
+    assert reaching_time(t, np.full((5, 2), 1.0), 0.02) is None
 
 
 def test_the_plant_is_not_the_controllers_model():
@@ -89,7 +114,7 @@ def test_distributed_surface_adaptation_removes_the_steady_state_error():
     setup = PaperSetup()
     bl = dataclasses.replace(setup.smc, boundary_layer=setup.boundary_layer)
     s = dataclasses.replace(setup, smc=bl, adaptation=AdaptationGains(adaptation_signal="surface"))
-    runs = run_paper(s)
+    runs = run_paper(s, variants=False)
     err = {k: np.abs(runs[k].depth[-1] - 20.0).max() for k in ("smc", "asmc")}
     assert err["asmc"] < 0.1, err
     assert err["smc"] > 0.2, err  # the model error leaves SMC off depth: a real comparison

@@ -57,6 +57,22 @@ def test_table1_added_mass_mapped_to_ned() -> None:
     assert v.length == L_A
 
 
+def test_surge_added_mass_terms_are_kirchhoffs() -> None:
+    # Kirchhoff: X = Z_wdot w q + Z_qdot q^2 (docs/plant.md); Table 1 has no axial
+    # coefficient, so they come from K33 and K35; Prestero's REMUS 100 values are the same.
+    for v in (PAPER_AUV, REMUS100):
+        assert v.X_wq == v.Z_wdot and v.X_qq == v.Z_qdot
+    assert PAPER_AUV.X_wq == -1554.672 and PAPER_AUV.X_qq == -276.113
+    assert REMUS100.X_wq == -35.5 and REMUS100.X_qq == -1.93
+    # with Munk's moment (X_udot - Z_wdot) u w and -X_udot u q, -Z_qdot u q they do no work
+    rng = np.random.default_rng(0)
+    v = PAPER_AUV
+    for u, w, q in rng.normal(0.0, [3.0, 0.5, 0.1], (20, 3)):
+        power = ((v.X_wq * w * q + v.X_qq * q * q) * u + (-v.X_udot * u * q) * w
+                 + ((v.X_udot - v.Z_wdot) * u * w - v.Z_qdot * u * q) * q)
+        assert abs(power) < 1e-9
+
+
 def test_mass_matrix_structure() -> None:
     # Fossen (2011) eq. 3.44 restricted to (u, w, q) with r_G = (x_G, 0, z_G).
     m = PAPER_AUV.mass_matrix

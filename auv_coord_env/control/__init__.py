@@ -12,6 +12,7 @@ from .smc import (
     SMCGains,
     decode_message,
     encode_message,
+    paper_adaptation_signal,
 )
 
 __all__ = [
@@ -26,4 +27,5 @@ __all__ = [
     "SlidingModeController",
     "decode_message",
     "encode_message",
+    "paper_adaptation_signal",
 ]

@@ -37,8 +37,7 @@ reads ``theta_d,j = theta_c,j``; the PID itself does not read messages (it needs
 so it also runs with ``message_dim = 0`` on any graph).
 
 The two outer-loop formulas, :func:`coordinated_depth_reference` and
-:func:`pitch_command`, repeat lines of ``SlidingModeController._terms`` (which keeps
-them private); ``tests/test_pid.py`` pins them to the SMC so the two cannot drift.
+:func:`pitch_command`, live in :mod:`.depth_loop`; the SMC calls the same functions.
 """
 
 from __future__ import annotations

@@ -25,12 +25,24 @@ Interpretations of the paper (each argued in ``docs/paper_mapping.md``):
   ``b < 0``, ``c < 0`` (the paper's ``c_i > 0`` cannot hold).
 * (65): the adaptation law is sign-corrected for ``b < 0``
   (``c_hat_dot = -k2 sgn(b) sigma X``) and the Lyapunov function uses ``|b|``.
-  ``sigma`` is the paper's ``(L^{-1} S)_i``; under our error definition
-  ``L^{-1} S = xi`` with ``xi_i = eps_dot_i + lambda eps_i`` (eqs. (48)-(54)), which
-  vehicle i computes from its own data: ``adaptation_signal="xi"`` (default)
-  is the paper's law computed locally; ``"centralised"`` solves ``L^{-1} S``
-  over the whole fleet (needs every vehicle's surface: only for the core
-  simulator); ``"surface"`` uses ``sigma_i = s_i``, the usual decentralised law.
+  Which ``sigma`` (the signal each vehicle adapts on): the proof (66)-(72) has the
+  cross term ``S^T L^{-1} (a_tilde_j y_j)``, i.e. per vehicle ``(L^{-T} S)_i``: a
+  column of ``L^{-1}``, so vehicle i needs the surfaces of the vehicles *downstream*
+  of it (those that listen to it): not distributed.  And with ``V = S^T L^{-1} S / 2``
+  the paper's ``V_dot = S^T L^{-1} S_dot`` holds only for a symmetric ``L^{-1}``; in
+  general ``V_dot = S^T sym(L^{-1}) S_dot`` (``sym(A) = (A + A^T) / 2``; ``L^{-1}`` is
+  lower triangular for the Figure-1 chain, and ``V`` need not be positive definite:
+  docs/paper_mapping.md).  Options (``AdaptationGains.adaptation_signal``):
+  ``"xi"`` (default) ``sigma = L^{-1} S = xi`` with ``xi_i = eps_dot_i + lambda eps_i``
+  (eqs. (48)-(54)), which vehicle i computes from its own data: distributed, but
+  *not* the proof's term (a row of ``L^{-1}``, not a column); ``"centralised"`` the
+  proof's ``(L^{-T} S)_i`` (:func:`paper_adaptation_signal`, solved over the whole
+  fleet: only for the core simulator); ``"surface"`` ``sigma_i = s_i``, the usual
+  decentralised law.  ``docs/reproduction.md`` measures the first two.
+* Anti-windup (optional, ``AdaptationGains.anti_windup_limit``): the rudder
+  saturates in the reaching phase, but (65) integrates the unsaturated ``X``;
+  with a finite limit the adaptation of a vehicle pauses while its command
+  exceeds it (conditional integration).  Off by default.
 * Parameter projection keeps ``c_hat`` of the nominal sign and within
   ``c_bounds`` times the nominal value, and ``N_hat`` within ``[0, n_max]``;
   an optional dead zone pauses adaptation while ``|s_i|`` is small (standard
@@ -67,6 +79,7 @@ __all__ = [
     "SlidingModeController",
     "decode_message",
     "encode_message",
+    "paper_adaptation_signal",
 ]
 
 MESSAGE_DIM = 2
@@ -156,7 +169,12 @@ class AdaptationGains:
     c_bounds: c_hat stays within [c_bounds[0], c_bounds[1]] times the nominal c.
     n_max [rad/s^2]: N_hat is projected onto [0, n_max].
     adaptation_deadzone [rad/s]: no adaptation while |s_i| is below it (0: off).
-    adaptation_signal: "xi" | "centralised" | "surface" (see module docstring).
+    adaptation_signal: "xi" (default, distributed: ``L^{-1} S``) | "centralised" (the
+    proof's ``(L^{-T} S)_i``, needs the whole fleet) | "surface" (``s_i``); see the
+    module docstring.
+    anti_windup_limit [rad]: a vehicle's adaptation pauses while ``|c_hat X|``, its
+    rudder command, exceeds this (conditional integration; set it to the rudder
+    limit).  ``inf`` (default): off, the paper's law.
     """
 
     k1: tuple[float, float, float, float, float] = (0.05, 2.0, 2.0, 2.0, 1.0)
@@ -166,6 +184,7 @@ class AdaptationGains:
     n_max: float = 10.0
     adaptation_deadzone: float = 0.0
     adaptation_signal: str = "xi"
+    anti_windup_limit: float = math.inf
 
     def __post_init__(self) -> None:
         if len(self.k1) != 5:
@@ -174,6 +193,11 @@ class AdaptationGains:
         lo, hi = self.c_bounds
         if not (0 < lo <= 1 <= hi and math.isfinite(hi)):
             raise ValueError(f"c_bounds: need 0 < low <= 1 <= high < inf, got {self.c_bounds!r}")
+        if not (isinstance(self.anti_windup_limit, (int, float))
+                and self.anti_windup_limit > 0):  # also rejects NaN
+            raise ValueError(
+                f"anti_windup_limit: must be > 0 rad (inf: off), got {self.anti_windup_limit!r}"
+            )
         if self.adaptation_signal not in ("xi", "centralised", "surface"):
             raise ValueError(
                 "adaptation_signal: must be 'xi', 'centralised' or 'surface', "
@@ -403,7 +427,8 @@ class AdaptiveSlidingModeController(SlidingModeController):
         rudder = ex["c_hat"] * x_bracket
         terms = self._log(tr, rudder)
 
-        # (65), sign-corrected; sigma = (L^{-1} S)_i.
+        # (65), sign-corrected.  sigma: the proof's term is (L^-T S)_i ("centralised");
+        # the default "xi" = (L^-1 S)_i is the distributed stand-in (module docstring).
         if ad.adaptation_signal == "xi":
             sig = tr["xi"]
         elif ad.adaptation_signal == "surface":
@@ -411,12 +436,16 @@ class AdaptiveSlidingModeController(SlidingModeController):
         else:
             if sigma is None:
                 raise ValueError(
-                    "sigma: the 'centralised' adaptation needs sigma = L^-1 S from the "
-                    "fleet simulator; a single vehicle cannot compute it"
+                    "sigma: the 'centralised' adaptation needs sigma = (L^-T S)_i from the "
+                    "fleet simulator (paper_adaptation_signal); a single vehicle cannot "
+                    "compute it"
                 )
             sig = sigma
-        active = (np.abs(s) >= ad.adaptation_deadzone).astype(float)
-        sig = sig * active
+        active = np.abs(s) >= ad.adaptation_deadzone
+        if math.isfinite(ad.anti_windup_limit):
+            # conditional integration: no adaptation while the command saturates
+            active &= np.abs(rudder) <= ad.anti_windup_limit
+        sig = sig * active.astype(float)
         c_nom = 1.0 / self.model.b
         ex["a_hat"] = ex["a_hat"] + dt * np.asarray(ad.k1) * sig[..., None] * tr["y"]
         c_new = ex["c_hat"] - dt * ad.k2 * math.copysign(1.0, self.model.b) * sig * x_bracket
@@ -425,6 +454,20 @@ class AdaptiveSlidingModeController(SlidingModeController):
         ex["n_hat"] = np.clip(ex["n_hat"] + dt * ad.k3 * sig * self._switch(s), 0.0, ad.n_max)
         self._advance_filter(tr["theta_d_acc"], dt)
         return terms
+
+
+def paper_adaptation_signal(s: np.ndarray, follower_laplacian: np.ndarray) -> np.ndarray:
+    """The proof's adaptation signal ``(L^{-T} S)_i`` of (65)-(72), shape of ``s``.
+
+    ``s`` (..., N): every vehicle's surface (33); ``follower_laplacian`` (N, N): the
+    normalised Laplacian's follower block ``L`` (``graph.normalized_laplacian[1:, 1:]``).
+    ``S^T L^{-1} y_j = sum_i (L^{-T} S)_i y_ji``: vehicle i's entry is a column of
+    ``L^{-1}``, i.e. it depends on the vehicles downstream of i (not distributed).
+    """
+    s = np.asarray(s, dtype=float)
+    sol = np.linalg.solve(np.asarray(follower_laplacian).T, np.moveaxis(s, -1, 0).reshape(
+        s.shape[-1], -1))
+    return np.moveaxis(sol.reshape((s.shape[-1],) + s.shape[:-1]), 0, -1)
 
 
 def _critically_damped_step(

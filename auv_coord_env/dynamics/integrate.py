@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .equations import rk4_combine
 from .plant import PlantCoefficients, dynamics
 
 __all__ = ["rk4_step", "actuate", "step"]
@@ -34,7 +35,7 @@ def rk4_step(
     k2 = dynamics(t + 0.5 * h, x + (0.5 * h) * k1, delta, params, external, current)
     k3 = dynamics(t + 0.5 * h, x + (0.5 * h) * k2, delta, params, external, current)
     k4 = dynamics(t + h, x + h * k3, delta, params, external, current)
-    return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return rk4_combine(x, h / 6.0, k1, k2, k3, k4)
 
 
 def actuate(

@@ -46,9 +46,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from .equations import COLUMNS, derivative, z_rate
 from .vehicle import Vehicle
 
 __all__ = [
@@ -56,6 +58,7 @@ __all__ = [
     "U", "W", "Q", "X", "Z", "THETA",
     "PlantCoefficients",
     "coefficients",
+    "depth_rate",
     "dynamics",
     "level_flight_state",
 ]
@@ -65,7 +68,7 @@ U, W, Q, X, Z, THETA = range(6)
 
 _FIELDS = (
     "mass", "x_g", "z_g", "x_b", "z_b", "weight", "buoyancy",
-    "thrust", "X_uu", "X_wq",
+    "thrust", "X_uu", "X_wq", "X_qq",
     "Z_uw", "Z_uq", "Z_uud", "Z_ww", "Z_qq",
     "M_uw", "M_uq", "M_uud", "M_ww", "M_qq",
     "rudder_limit", "rudder_rate_limit",
@@ -95,6 +98,7 @@ class PlantCoefficients:
     thrust: np.ndarray
     X_uu: np.ndarray
     X_wq: np.ndarray
+    X_qq: np.ndarray
     Z_uw: np.ndarray
     Z_uq: np.ndarray
     Z_uud: np.ndarray
@@ -107,6 +111,26 @@ class PlantCoefficients:
     M_qq: np.ndarray
     rudder_limit: np.ndarray
     rudder_rate_limit: np.ndarray
+
+    @cached_property
+    def columns(self) -> tuple[np.ndarray, ...]:
+        """The coefficients in :data:`~.equations.COLUMNS` order, each broadcastable to
+        ``shape``: what :func:`~.equations.derivative` reads (the kernel packs the same
+        tuple into its table).  The derived columns are parameter-only sub-expressions
+        of the equations, computed once here."""
+        derived = {
+            "net": self.weight - self.buoyancy,
+            "restore_s": self.z_g * self.weight - self.z_b * self.buoyancy,
+            "restore_c": self.x_g * self.weight - self.x_b * self.buoyancy,
+            "m_zg": self.mass * self.z_g,
+            "m_xg": self.mass * self.x_g,
+        }
+        minv = np.asarray(self.minv, dtype=np.float64)
+        for i in range(3):
+            for j in range(3):
+                derived[f"minv{i}{j}"] = minv[..., i, j]
+        return tuple(np.asarray(derived[n] if n in derived else getattr(self, n))
+                     for n in COLUMNS)
 
 
 def coefficients(vehicles: Vehicle | Sequence | np.ndarray) -> PlantCoefficients:
@@ -138,12 +162,26 @@ def coefficients(vehicles: Vehicle | Sequence | np.ndarray) -> PlantCoefficients
     return PlantCoefficients(shape=shape, minv=minv, **arrays)
 
 
+# Stand-in for an absent external force / current: indexed, never added (has_* False).
+_NO_FORCE = np.zeros(3)
+
+
 def level_flight_state(batch_shape: tuple[int, ...], speed, depth) -> np.ndarray:
     """A state array of shape ``batch_shape + (6,)``: level flight (w = q = theta = 0)."""
     x = np.zeros(tuple(batch_shape) + (6,))
     x[..., U] = speed
     x[..., Z] = depth
     return x
+
+
+def depth_rate(x: np.ndarray) -> np.ndarray:
+    """dz/dt = -u sin(theta) + w cos(theta), eq. (8), of states ``x`` (..., 6); shape ``x.shape[:-1]``.
+
+    The depth rate over ground that a vehicle measures and sends
+    (:func:`~.equations.z_rate`, the one definition of eq. (8)).
+    """
+    th = x[..., THETA]
+    return z_rate(x[..., U], x[..., W], np.sin(th), np.cos(th))
 
 
 def dynamics(
@@ -173,60 +211,23 @@ def dynamics(
         body frame, shape ``(..., 3)`` (disturbances such as the paper's n_theta).
     current
         Optional velocity of the water ``[north, down]`` [m/s] in the earth frame
-        at each vehicle, shape ``(..., 2)`` (e.g. an ocean current at the
-        vehicle's depth).  ``u, w`` in ``x`` stay velocities over ground; the
-        forces use the velocity relative to the water (module docstring).
-        ``None`` is still water.
+        at each vehicle, shape ``(..., 2)`` (an ocean current at the vehicle's
+        depth, a wave's orbital velocity).  ``u, w`` in ``x`` stay velocities over
+        ground; the forces use the velocity relative to the water (module
+        docstring).  ``None`` is still water.
+
+    The equations are :func:`~.equations.derivative` (written once; the compiled
+    kernel calls the same function).
     """
-    p = params
-    u, w, q, th = x[..., U], x[..., W], x[..., Q], x[..., THETA]
-    s, c = np.sin(th), np.cos(th)
-    if current is None:
-        ur, wr = u, w
-    else:
-        # Body-frame current v_c^b = R(theta)^T v_c^n; forces see v_r = v - v_c^b.
-        uc = c * current[..., 0] - s * current[..., 1]
-        wc = s * current[..., 0] + c * current[..., 1]
-        ur, wr = u - uc, w - wc
-    uw, uq, uu = ur * wr, ur * q, ur * ur
-    m = p.mass
-    net = p.weight - p.buoyancy
-
-    # Surge: thrust, drag, X_wq; rigid-body Coriolis m(w q - x_G q^2) moved right.
-    fx = (
-        p.thrust + p.X_uu * ur * np.abs(ur) + p.X_wq * wr * q - net * s
-        - m * (wr * q - p.x_g * q * q)
+    th = x[..., THETA]
+    e = _NO_FORCE if external is None else external
+    v = _NO_FORCE if current is None else current
+    rates = derivative(
+        params.columns, x[..., U], x[..., W], x[..., Q], np.sin(th), np.cos(th), delta,
+        e[..., 0], e[..., 1], e[..., 2], external is not None, v[..., 0], v[..., 1],
+        current is not None,
     )
-    # Heave: lumped lift (eq. 7's Z_delta delta is Z_uud u^2 delta), rigid m(u q + z_G q^2).
-    fz = (
-        p.Z_uw * uw + p.Z_uq * uq + p.Z_uud * uu * delta
-        + p.Z_ww * wr * np.abs(wr) + p.Z_qq * q * np.abs(q)
-        + net * c + m * (uq + p.z_g * q * q)
-    )
-    # Pitch: lumped moment, restoring moment g(theta) of eq. (6), rigid-body coupling.
-    fm = (
-        p.M_uw * uw + p.M_uq * uq + p.M_uud * uu * delta
-        + p.M_ww * wr * np.abs(wr) + p.M_qq * q * np.abs(q)
-        - (p.z_g * p.weight - p.z_b * p.buoyancy) * s
-        - (p.x_g * p.weight - p.x_b * p.buoyancy) * c
-        - m * p.z_g * wr * q - m * p.x_g * uq
-    )
-    if external is not None:
-        fx = fx + external[..., 0]
-        fz = fz + external[..., 1]
-        fm = fm + external[..., 2]
-
-    mi = p.minv
-    out = np.empty(np.broadcast_shapes(x.shape, fz.shape + (6,)))
-    out[..., U] = mi[..., 0, 0] * fx + mi[..., 0, 1] * fz + mi[..., 0, 2] * fm
-    out[..., W] = mi[..., 1, 0] * fx + mi[..., 1, 1] * fz + mi[..., 1, 2] * fm
-    out[..., Q] = mi[..., 2, 0] * fx + mi[..., 2, 1] * fz + mi[..., 2, 2] * fm
-    if current is not None:
-        # v_dot = v_r_dot + d(v_c^b)/dt; a current fixed in the earth frame only rotates.
-        out[..., U] -= q * wc
-        out[..., W] += q * uc
-    # Kinematics, eq. (2): eta_dot = R(theta) v.
-    out[..., X] = u * c + w * s
-    out[..., Z] = -u * s + w * c
-    out[..., THETA] = q
+    out = np.empty(np.broadcast_shapes(x.shape, np.shape(rates[0]) + (6,)))
+    for i, r in enumerate(rates):
+        out[..., i] = r
     return out

@@ -137,13 +137,14 @@ class Vehicle:
     rudder_rate_limit: float = math.inf  # [rad/s]; inf means no rate limit
     x_b: float = 0.0  # x_B [m]; the origin is the centre of buoyancy, so normally 0
     z_b: float = 0.0  # z_B [m]
+    X_qq: float = 0.0  # X_{qq} [kg m/rad^2], surge force X_qq q^2 (a hull's Z_qdot)
     notes: str = field(default="", compare=False)
 
     _REALS = (
         "mass", "weight", "buoyancy", "inertia_yy", "length", "x_g", "z_g",
         "X_udot", "Z_wdot", "Z_qdot", "M_wdot", "M_qdot", "thrust", "X_uu", "X_wq",
         "Z_uw", "Z_uq", "Z_uud", "Z_ww", "Z_qq", "M_uw", "M_uq", "M_uud", "M_ww", "M_qq",
-        "rudder_limit", "x_b", "z_b",
+        "rudder_limit", "x_b", "z_b", "X_qq",
     )
 
     def __post_init__(self) -> None:
@@ -351,7 +352,12 @@ class TorpedoCoefficients:
             M_qdot=-self.K55,
             thrust=self.thrust,
             X_uu=-q * self.drag_coefficient,
-            X_wq=0.0,  # the table has no axial derivatives
+            # The table has no axial derivatives.  The surge added-mass Coriolis terms
+            # (Kirchhoff: X = Z_wdot w q + Z_qdot q^2) are not in any steady-flow
+            # coefficient, and they are the work partner of the Munk moment inside
+            # m_z^alpha (without them the ideal-fluid forces do work); docs/plant.md.
+            X_wq=-self.K33,
+            X_qq=-self.K35,
             Z_uw=-q * self.Cy_alpha,
             Z_uq=-q * length * self.Cy_omega,
             Z_uud=-q * self.Cy_delta,
@@ -414,6 +420,7 @@ REMUS100 = Vehicle(
     thrust=3.86,
     X_uu=-1.62,
     X_wq=-35.5,
+    X_qq=-1.93,
     Z_uw=-28.6,
     Z_uq=-5.22,
     Z_uud=-9.64,

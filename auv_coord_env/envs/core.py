@@ -51,9 +51,11 @@ import numpy as np
 
 from ..comms import SlotTable
 from ..dynamics.integrate import step as plant_step
-from ..dynamics.plant import THETA, PlantCoefficients, Q, X, Z, coefficients, level_flight_state
+from ..dynamics.kernel import fast_step as compiled_plant_step
+from ..dynamics.plant import (
+    THETA, PlantCoefficients, Q, X, Z, coefficients, depth_rate, level_flight_state,
+)
 from ..faults.network import Network
-from ..sim.closed_loop import depth_rate
 from .config import EnvConfig
 from .fused import FusedStep, resolve_backend
 from .results import NonFiniteActions, StepResult
@@ -212,6 +214,7 @@ class FleetCore:
         May be called at any time: the state is shared by both paths.
         """
         used = resolve_backend(backend, self._faulty)
+        self._plant_backend = "numpy" if backend == "numpy" else "auto"  # the faulty path's
         self.fused = None
         if used == "numba":
             self.fused = FusedStep(
@@ -437,18 +440,23 @@ class FleetCore:
                                 np.flatnonzero(m), result)
 
     def _disturbed_plant_step(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plant step with actuator delay, external forces and current (held over it)."""
+        """The plant step with actuator delay, external forces and the water velocity
+        (current and wave orbital velocity), held over it.  On the compiled kernel
+        (``dynamics.kernel.fast_step``: equal to the numpy step to ~1e-12, per-world
+        plants included) where numba is installed, unless the core was built with
+        ``backend="numpy"``."""
         ext = cur = None
         d = self.disturbances
         if d is not None:
             spec = self.config.disturbances
             if spec.has_external:
                 ext = d.external(self.t[:, None], self.x)
-            if spec.current.enabled:
-                cur = d.current_at(self.x)
+            if spec.has_water_velocity:
+                cur = d.water_velocity(self.t[:, None], self.x)
             command = d.actuator(command)
-        return plant_step(self.x, self.rudder, command, self.plant, self.dt, self.substeps,
-                          external=ext, current=cur)
+        return compiled_plant_step(self.x, self.rudder, command, self.plant, self.dt,
+                                   self.substeps, external=ext, current=cur,
+                                   backend=self._plant_backend)
 
     def _observe(self, mask: np.ndarray | None) -> None:
         """Measure and deliver now; keep the observation and the network status.

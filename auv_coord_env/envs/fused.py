@@ -33,13 +33,14 @@ imports gymnasium or pettingzoo.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from ..comms import SlotTable
+from ..dynamics import equations as _equations
 from ..dynamics import kernel as _plant_kernel
-from ..dynamics.kernel import NUMBA_AVAILABLE, PARALLEL_THRESHOLD, pack
+from ..dynamics.equations import z_rate
+from ..dynamics.kernel import BACKENDS, NUMBA_AVAILABLE, PARALLEL_THRESHOLD, pack, warmup
 from ..dynamics.plant import THETA, PlantCoefficients, Q, U, W, Z
 from ..graph import EdgeList
 from . import task as T
@@ -47,9 +48,9 @@ from .results import StepResult
 
 __all__ = ["BACKENDS", "FusedStep", "resolve_backend", "warmup"]
 
-#: Values of ``FleetCore(backend=...)``: ``"auto"`` (numba when installed and no
-#: fault is configured), ``"numba"`` (ImportError without numba) or ``"numpy"``.
-BACKENDS = ("auto", "numba", "numpy")
+# ``BACKENDS`` (the values of ``FleetCore(backend=...)``: ``"auto"``, numba when
+# installed and no fault is configured; ``"numba"``; ``"numpy"``) and ``warmup`` (which
+# also compiles the kernels here, registered below) live in dynamics.kernel.
 
 # Positions in the float parameter vector ``fpar`` and the int vector ``ipar``
 # (one array each, so that the compiled call takes few arguments: numba's
@@ -295,8 +296,8 @@ class FusedStep:
 if NUMBA_AVAILABLE:
     from numba import njit, prange
 
-    _advance = _plant_kernel._advance  # the plant's vehicle step (one definition)
-    _advance_chunk = _plant_kernel._advance_chunk  # ... and its chunked form
+    _advance = _plant_kernel.advance_vehicle  # the plant's vehicle step (one definition)
+    _advance_chunk = _plant_kernel.advance_chunk  # ... and its chunked form
     _CHUNK = _plant_kernel.CHUNK
     _CHUNK_MIN = _plant_kernel.CHUNK_MIN
     _cost = njit(cache=True, inline="always")(T.saturating_cost)  # the task's cost, jitted
@@ -324,7 +325,7 @@ if NUMBA_AVAILABLE:
         S = _SLOT_BASE + M
         for j in range(N):
             th = x[i0 + j, THETA]
-            dr[j] = -x[i0 + j, U] * math.sin(th) + x[i0 + j, W] * math.cos(th)
+            dr[j] = z_rate(x[i0 + j, U], x[i0 + j, W], math.sin(th), math.cos(th))
         for j in range(N):
             i = i0 + j
             obs[b, j, T.OBS_DEPTH] = _finite0(x[i, Z])
@@ -554,9 +555,10 @@ if NUMBA_AVAILABLE:
                                rate_limited, h, substeps, xf, rf)
         else:
             no_ext = np.zeros((1, 3))
+            no_cur = np.zeros((1, 2))
             for i in range(n):
-                _advance(i, xf, rf, command, tab, no_ext, False, rate_limited, h, substeps,
-                         xf, rf)
+                _advance(i, xf, rf, command, tab, no_ext, False, no_cur, False, rate_limited,
+                         h, substeps, xf, rf)
         for b in range(B):
             _clock_and_observe_world(b, steps, src, slot_weight, vehicle, edge_src,
                                      edge_weight, edge_start, schedule, fpar, ipar, xf,
@@ -592,9 +594,10 @@ if NUMBA_AVAILABLE:
                                rate_limited, h, substeps, xf, rf)
         else:
             no_ext = np.zeros((1, 3))
+            no_cur = np.zeros((1, 2))
             for i in prange(n):
-                _advance(np.int64(i), xf, rf, command, tab, no_ext, False, rate_limited, h,
-                         substeps, xf, rf)
+                _advance(np.int64(i), xf, rf, command, tab, no_ext, False, no_cur, False,
+                         rate_limited, h, substeps, xf, rf)
         for bb in prange(B):
             b = np.int64(bb)  # prange's index is unsigned
             _clock_and_observe_world(b, steps, src, slot_weight, vehicle, edge_src,
@@ -646,18 +649,13 @@ if NUMBA_AVAILABLE:
             pitch_error[b] = errors[1, 0]
 
 
-def warmup(parallel: bool = False) -> float:
-    """Compile (or load from numba's on-disk cache) the fused kernels; seconds taken.
-
-    Raises ImportError without numba.  ``parallel`` also compiles the prange kernel.
-    """
-    if not NUMBA_AVAILABLE:
-        raise ImportError("numba is not installed")
+def _warm_fused(parallel: bool) -> None:
+    """Compile (or load from numba's on-disk cache) the fused kernels on a small task;
+    registered with :func:`~auv_coord_env.dynamics.kernel.warmup` (re-exported here)."""
     from ..dynamics.plant import coefficients, level_flight_state
     from ..dynamics.vehicle import PAPER_AUV
     from ..graph import figure1
 
-    start = time.perf_counter()
     graph = figure1()
     B, N, M = 2, graph.n_vehicles, 2
     params = T.TaskParams(max_depth=100.0, max_pitch=1.0, depth_error_scale=5.0,
@@ -674,4 +672,11 @@ def warmup(parallel: bool = False) -> float:
     for use_parallel in (False, True) if parallel else (False,):
         fused.parallel = use_parallel
         fused.step(x, *state, np.zeros((B, N, 1 + M)), plant, True)
-    return time.perf_counter() - start
+
+
+if NUMBA_AVAILABLE:
+    _plant_kernel.register_warmup(_warm_fused)
+    # The fused kernels inline the plant kernel, its equations and the task's constants
+    # and cost (other files): their sources are part of the cache stamp.
+    for _disp in (_fused_serial, _fused_parallel, _observe_all, _observe_some):
+        _plant_kernel.cache_depends_on(_disp, _plant_kernel, _equations, T)

@@ -13,10 +13,14 @@ depth 20 m, gains lambda_z = 0.05, lambda = 1, k = 10, t = 0.05, rudder limit
   the plant's centre of gravity sits 1 cm ahead of the centre of buoyancy
   (x_G = 0.01 m: a 157 N m nose-down trim moment that the nominal model lacks).
 
-Four runs on the same plant: SMC and adaptive SMC with the paper's ``sgn``
-switching (the reproduction proper, keys ``smc`` and ``asmc``) and, as a
-documented variant, both with a boundary layer phi = k dt = 0.5 rad/s (the
-smallest width for which the discrete-time switching term is not a relay).
+Runs on the same plant: SMC and adaptive SMC with the paper's ``sgn`` switching
+(the reproduction proper, keys ``smc`` and ``asmc``) and, as documented variants,
+both with a boundary layer phi = k dt = 0.5 rad/s (the smallest width for which the
+discrete-time switching term is not a relay), and the boundary-layer adaptive SMC
+with the proof's centralised adaptation signal ``(L^{-T} S)_i`` instead of the
+distributed default (``asmc_boundary_layer_centralised``).  A second set starts
+every vehicle at a 5 deg pitch (so the sliding surface starts away from 0) to time
+the reaching phase of Section 5's "12 s / 6 s" claim (:func:`run_initial_pitch`).
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ from ..control.smc import (
     SlidingModeController,
     SMCGains,
 )
-from ..dynamics.plant import coefficients, level_flight_state
+from ..dynamics.plant import THETA, coefficients, level_flight_state
 from ..dynamics.vehicle import PAPER_AUV, Vehicle
 from ..graph import CommGraph, figure1
 from ..sim.closed_loop import Trajectory, simulate
@@ -46,6 +50,8 @@ from ..sim.schedule import DepthSchedule
 __all__ = [
     "PaperSetup",
     "MODEL_UNCERTAINTY",
+    "reaching_time",
+    "run_initial_pitch",
     "run_paper",
     "trajectory_metrics",
     "write_outputs",
@@ -72,6 +78,7 @@ class PaperSetup:
     nominal: Vehicle = PAPER_AUV
     plant: Vehicle = field(default_factory=uncertain_plant)
     initial_depths: tuple[float, ...] = (10.0, 12.0, 8.0)
+    initial_pitch: float = 0.0  # [rad], every vehicle's pitch at t = 0 (w = q = 0)
     desired_depth: float = 20.0
     duration: float = 300.0
     dt: float = 0.05
@@ -99,10 +106,11 @@ class PaperSetup:
         """phi = k dt: below it the discrete switching term k sat(s/phi) overshoots s = 0."""
         return self.smc.k * self.dt
 
-    def controllers(self) -> dict[str, SlidingModeController]:
+    def controllers(self, variants: bool = True) -> dict[str, SlidingModeController]:
+        """The runs by name; ``variants=False``: the paper's four laws only."""
         model = self.nominal.pitch_model()
         bl = dataclasses.replace(self.smc, boundary_layer=self.boundary_layer)
-        return {
+        out: dict[str, SlidingModeController] = {
             "smc": SlidingModeController(model, depth=self.depth, smc=self.smc),
             "asmc": AdaptiveSlidingModeController(
                 model, depth=self.depth, smc=self.smc, adaptation=self.adaptation
@@ -112,14 +120,23 @@ class PaperSetup:
                 model, depth=self.depth, smc=bl, adaptation=self.adaptation
             ),
         }
+        if variants and self.adaptation.adaptation_signal != "centralised":
+            central = dataclasses.replace(self.adaptation, adaptation_signal="centralised")
+            out["asmc_boundary_layer_centralised"] = AdaptiveSlidingModeController(
+                model, depth=self.depth, smc=bl, adaptation=central
+            )
+        return out
 
     def initial_state(self) -> np.ndarray:
-        return level_flight_state(
+        x = level_flight_state(
             (self.graph.n_vehicles,), self.plant.cruise_speed, np.array(self.initial_depths)
         )
+        x[..., THETA] = self.initial_pitch
+        return x
 
 
-def run_paper(setup: PaperSetup | None = None) -> dict[str, Trajectory]:
+def run_paper(setup: PaperSetup | None = None, *, variants: bool = True
+              ) -> dict[str, Trajectory]:
     """Run every controller of the setup on the same plant; trajectories by name."""
     setup = setup or PaperSetup()
     plant = coefficients(setup.plant)
@@ -129,8 +146,36 @@ def run_paper(setup: PaperSetup | None = None) -> dict[str, Trajectory]:
             ctrl, setup.graph, plant, setup.initial_state(), schedule,
             dt=setup.dt, substeps=setup.substeps, n_steps=setup.n_steps,
         )
-        for name, ctrl in setup.controllers().items()
+        for name, ctrl in setup.controllers(variants).items()
     }
+
+
+#: The initial pitch of the reaching-phase runs [rad] and their duration [s].
+INITIAL_PITCH = math.radians(5.0)
+INITIAL_PITCH_DURATION = 30.0
+
+
+def run_initial_pitch(setup: PaperSetup | None = None, *, pitch: float = INITIAL_PITCH,
+                      duration: float = INITIAL_PITCH_DURATION) -> dict[str, Trajectory]:
+    """The paper's four laws started at pitch ``pitch`` [rad] (level otherwise).
+
+    The reference filter (26) starts at theta_d = 0, so the coordinated pitch error
+    of the vehicle that hears v0 starts at ``pitch`` and its surface at
+    ``lambda * pitch``: a reaching phase to time (the default start has S(0) = 0).
+    """
+    setup = dataclasses.replace(setup or PaperSetup(), initial_pitch=pitch, duration=duration)
+    return run_paper(setup, variants=False)
+
+
+def reaching_time(t: np.ndarray, s: np.ndarray, band: float) -> float | None:
+    """First time at which every sliding surface has entered ``|s_i| <= band`` [s]: the
+    largest over vehicles of each one's first sample inside (0 for a vehicle that
+    starts inside); None if one never enters.  Unlike the settling time it does not
+    ask the surface to stay inside (a sampled ``sgn`` law chatters out again)."""
+    inside = np.abs(np.asarray(s)) <= band  # (T, N)
+    if not inside.any(axis=0).all():
+        return None
+    return round(float(np.max(np.asarray(t)[inside.argmax(axis=0)])), 9)
 
 
 def trajectory_metrics(tr: Trajectory, rudder_limit: float) -> dict:
@@ -148,6 +193,7 @@ LABELS = {
     "asmc": "Adaptive SMC (paper gains, sgn)",
     "smc_boundary_layer": "SMC, boundary layer",
     "asmc_boundary_layer": "Adaptive SMC, boundary layer",
+    "asmc_boundary_layer_centralised": "Adaptive SMC, boundary layer, (L^-T S)_i",
     "smc-bl": "SMC, boundary layer",
     "asmc-bl": "Adaptive SMC, boundary layer",
     "pid": "Cascaded PID",
@@ -218,15 +264,25 @@ def format_table(results: dict[str, dict]) -> str:
         ("rudder_sign_changes", "sign chg", "{:d}"),
         ("depth_iae_m_s", "IAE m s", "{:.1f}"),
     ]
-    head = f"{'controller':<22}" + "".join(f"{h:>13}" for _, h, _ in cols)
+    width = max([22, *(len(name) + 2 for name in results)])
+    head = f"{'controller':<{width}}" + "".join(f"{h:>13}" for _, h, _ in cols)
     lines = [head, "-" * len(head)]
     for name, m in results.items():
         cells = [("-" if m[k] is None else f.format(m[k])) for k, _, f in cols]
-        lines.append(f"{name:<22}" + "".join(f"{c:>13}" for c in cells))
+        lines.append(f"{name:<{width}}" + "".join(f"{c:>13}" for c in cells))
     return "\n".join(lines)
 
 
-def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path) -> dict:
+def initial_pitch_metrics(tr: Trajectory, rudder_limit: float, band: float = 0.02) -> dict:
+    """:func:`trajectory_metrics` plus the surfaces' reaching time and start value."""
+    out = trajectory_metrics(tr, rudder_limit)
+    out["surface_reaching_time_s"] = reaching_time(tr.t, tr.surface, band)
+    out["max_abs_initial_surface"] = float(np.max(np.abs(tr.surface[0])))
+    return out
+
+
+def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path,
+                  pitch_runs: dict[str, Trajectory] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     limit = setup.plant.rudder_limit
     results = {name: trajectory_metrics(tr, limit) for name, tr in runs.items()}
@@ -259,6 +315,14 @@ def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path) -> 
             "nominal_pitch_model": setup.nominal.pitch_model().__dict__,
         },
     }
+    if pitch_runs:
+        first = next(iter(pitch_runs.values()))
+        doc["initial_pitch"] = {
+            "pitch_deg": math.degrees(float(first.pitch[0, 0])),
+            "duration_s": float(first.t[-1]),
+            "surface_band": 0.02,
+            "runs": {name: initial_pitch_metrics(tr, limit) for name, tr in pitch_runs.items()},
+        }
     (out / "metrics.json").write_text(json.dumps(doc, indent=2))
     plot_figures(runs, out)
     return results
@@ -270,8 +334,13 @@ def reproduce(
     """Run Section 5 and write figures 4-9 and metrics.json into ``out``."""
     setup = PaperSetup(duration=duration, dt=dt)
     runs = run_paper(setup)
-    results = write_outputs(runs, setup, Path(out))
+    pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
+    results = write_outputs(runs, setup, Path(out), pitch_runs)
     if not quiet:
         print(format_table(results))
+        print(f"\nstarted at {math.degrees(INITIAL_PITCH):g} deg pitch (metrics.json "
+              "'initial_pitch'): surfaces first inside |s| <= 0.02 after "
+              + ", ".join(f"{k} {reaching_time(tr.t, tr.surface, 0.02):.2f} s"
+                          for k, tr in pitch_runs.items()))
         print(f"\nwrote {Path(out) / 'metrics.json'} and fig4..fig9 PNGs")
     return results

@@ -20,7 +20,7 @@ delay buffers) for a batch of ``B`` worlds of ``N`` vehicles::
     state = dist.make_state()
     state.reset(rng, (B, N))                  # rng: the env's numpy Generator
     ext = state.external(t, x)                # (B, N, 3) -> step(..., external=ext)
-    cur = state.current_at(x)                 # (B, N, 2), see dynamics_with_current
+    cur = state.current_at(x)                 # (B, N, 2) -> step(..., current=cur)
     obs = state.measure(x)                    # what the vehicles observe and send
     cmd = state.actuator(rudder_command)      # delayed command -> step(command=cmd)
 
@@ -38,12 +38,10 @@ Ocean current and the plant
 The physically right model (Fossen 2011, sec. 8.3) evaluates the hydrodynamic
 forces at the velocity relative to the water, ``v_r = v - R(theta)^T v_c``,
 while the kinematics use the absolute velocity.  A current is *not* an
-equivalent external force.  The plant (:func:`~auv_coord_env.dynamics.plant.dynamics`)
-does not yet take a current; :func:`dynamics_with_current` implements the model
-on top of it (same signature plus ``current``), and ``/tmp/plant_current.patch``
-(see the issue note) adds a native ``current`` argument to ``dynamics``,
-``rk4_step`` and ``step``.  See :func:`dynamics_with_current` for the
-derivation and what is neglected.
+equivalent external force.  The plant takes the water velocity natively
+(``dynamics(..., current=...)``, ``step(..., current=...)`` and the compiled
+``kernel.fast_step``); the derivation and what is neglected are in
+:mod:`auv_coord_env.dynamics.plant` and ``docs/plant.md``.
 """
 
 from __future__ import annotations
@@ -57,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics.plant import THETA, PlantCoefficients, U, W, Z, dynamics
+from ..dynamics.plant import THETA, Z
 from ..dynamics.plant import Q as Q_IDX
 from ..dynamics.plant import X as X_IDX
 from ..dynamics.vehicle import GRAVITY, Vehicle
@@ -71,9 +69,6 @@ __all__ = [
     "OceanCurrent",
     "PitchMomentDisturbance",
     "SensorNoise",
-    "body_relative_velocity",
-    "current_in_body",
-    "dynamics_with_current",
 ]
 
 SEA_WATER_DENSITY = 1025.0  # kg/m^3, used only by NearSurfaceWaves.from_wave_height
@@ -112,103 +107,6 @@ def _world_mask(mask: object, batch_shape: tuple[int, ...]) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- current
-def current_in_body(theta: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """Water velocity in the body frame, ``v_c^b = R(theta)^T v_c^n``; shape ``(..., 2)``.
-
-    Parameters
-    ----------
-    theta
-        Pitch angle [rad], shape ``(...)``.
-    current
-        Earth-frame water velocity ``[north, down]`` [m/s], shape ``(..., 2)``.
-
-    Returns
-    -------
-    ``[u_c, w_c]`` [m/s]: the components along the body x (forward) and z (down)
-    axes, with R(theta) of the plant's kinematics (paper eq. 2).
-    """
-    c, s = np.cos(theta), np.sin(theta)
-    vn, vd = current[..., 0], current[..., 1]
-    return np.stack((c * vn - s * vd, s * vn + c * vd), axis=-1)
-
-
-def body_relative_velocity(x: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """Velocity relative to the water ``[u_r, w_r] = [u, w] - R^T v_c``; shape ``(..., 2)``.
-
-    Parameters
-    ----------
-    x
-        Plant state, shape ``(..., 6)``; ``u, w`` are velocities over ground in body axes.
-    current
-        Earth-frame water velocity ``[north, down]`` [m/s] at each vehicle, ``(..., 2)``.
-    """
-    return x[..., [U, W]] - current_in_body(x[..., THETA], current)
-
-
-def dynamics_with_current(
-    t: float,
-    x: np.ndarray,
-    delta: np.ndarray,
-    params: PlantCoefficients,
-    current: np.ndarray,
-    external: np.ndarray | None = None,
-) -> np.ndarray:
-    """Plant derivative in a water current; shape ``(..., 6)``, state as in the plant.
-
-    Implements the relative-velocity model on top of the current plant, which
-    has no current argument yet (``/tmp/plant_current.patch`` adds it natively;
-    the two agree to rounding, see ``tests/test_disturbances.py``).
-
-    Model (Fossen 2011, eqs. 8.3-8.5 restricted to surge/heave/pitch).  With
-    ``v = [u, w, q]`` over ground, ``v_c^b = [u_c, w_c, 0] = R^T v_c^n`` and
-    ``v_r = v - v_c^b``::
-
-        M_RB v_dot + C_RB(v) v + M_A v_r_dot + F_hydro(v_r, delta) + g(theta) = tau
-        eta_dot = R(theta) v                                   (absolute velocity)
-
-    where ``F_hydro`` are the plant's lumped lift, drag and fin terms (they stand
-    for C_A(v_r) v_r + D(v_r) v_r).  For this plant's C_RB (independent of the
-    linear velocity), ``M_RB v_dot + C_RB(v) v = M_RB v_r_dot + C_RB(v_r) v_r``
-    whenever ``v_c^n`` is constant (Fossen's property 8.1; checked term by term
-    here), so the whole still-water model holds in relative velocities and::
-
-        v_dot = f_still(v_r)[velocities] + d(v_c^b)/dt,
-        d(v_c^b)/dt = [-q w_c, q u_c, 0]      (rotation of the body only)
-
-    Parameters
-    ----------
-    t, x, delta, params, external
-        As :func:`~auv_coord_env.dynamics.plant.dynamics`.
-    current
-        Earth-frame water velocity ``[north, down]`` [m/s] at each vehicle,
-        shape ``(..., 2)``; e.g. :meth:`OceanCurrent.velocity` at the vehicle's depth.
-
-    Notes
-    -----
-    Neglected: (1) for a depth-varying (sheared) current, the change of the
-    current along the path, ``(d v_c^n / dz) z_dot``, in the added-mass term
-    ``M_A v_r_dot`` and the force from the current's vorticity and its gradient
-    along the hull (the current is taken as uniform over the hull and, within a
-    control step, at the depth where it was evaluated); (2) time variation of the
-    current (d v_c^n / dt = 0); (3) the propeller's thrust dependence on the
-    advance speed (thrust stays the constant X_prop).
-    """
-    vc = current_in_body(x[..., THETA], current)
-    xr = np.array(x, dtype=float, copy=True)
-    xr[..., U] = x[..., U] - vc[..., 0]
-    xr[..., W] = x[..., W] - vc[..., 1]
-    out = dynamics(t, xr, delta, params, external)
-    q = x[..., Q_IDX]
-    out[..., U] -= q * vc[..., 1]
-    out[..., W] += q * vc[..., 0]
-    # Kinematics on the absolute velocity (eq. 2).
-    u, w, th = x[..., U], x[..., W], x[..., THETA]
-    c, s = np.cos(th), np.sin(th)
-    out[..., X_IDX] = u * c + w * s
-    out[..., Z] = -u * s + w * c
-    return out
-
-
 @dataclass(frozen=True)
 class OceanCurrent:
     """Water velocity in the earth frame (NED), constant in time.
@@ -267,43 +165,75 @@ class OceanCurrent:
 # --------------------------------------------------------------------------- waves
 @dataclass(frozen=True)
 class NearSurfaceWaves:
-    """First-order (linear, deep-water) wave heave force and pitch moment.
+    """First-order (linear, deep-water) waves: inertia force, moment and orbital velocity.
 
-    For a regular wave of frequency ``omega = 2 pi / period`` the deep-water
-    dispersion relation gives the wave number ``k = omega^2 / g``.  The body-frame
-    generalised force on a vehicle at along-track position ``x`` and depth ``z``::
+    A regular wave of amplitude ``a`` (surface elevation ``a cos(chi)``) and frequency
+    ``omega = 2 pi / period`` has the deep-water wave number ``k = omega^2 / g``; at
+    depth ``z`` the water moves with (potential ``(a g / omega) e^{-kz} sin(chi)``)::
 
-        Z(t) = heave_amplitude * exp(-k z) * cos(chi)          [N]
-        M(t) = pitch_amplitude * exp(-k z) * sin(chi)          [N m]
-        chi  = direction * k * x - omega * t + phase
+        chi   = direction * k * x - omega * t + phase
+        u_w   = direction * a omega e^{-kz} cos(chi)      north
+        w_w   = -a omega e^{-kz} sin(chi)                 down
+        dw_w/dt = a omega^2 e^{-kz} cos(chi)              down
 
-    ``heave_amplitude`` and ``pitch_amplitude`` are the amplitudes at z = 0
-    (signed: a negative value is a half-period phase shift of that component);
-    ``phase`` is drawn uniformly in [0, 2 pi) per world at reset (one wave train
-    per world: vehicles of a world differ only through their position ``x``, so
-    a moving vehicle meets the waves at its encounter frequency).  ``direction``
-    +1 is a wave travelling north (following sea for ``u > 0``), -1 a head sea.
-    The depth is clipped at 0 (the model is not valid for a broaching hull).
+    It acts on a submerged hull in two first-order ways (docs/plant.md, "Waves"):
 
-    :meth:`from_wave_height` derives both amplitudes for a slender hull from the
-    wave height (Morison inertia force integrated along the hull).  Neglected:
-    second-order forces (the mean suction towards the surface, drift), viscous
-    drag from the orbital velocity, the surge force (the cross-flow principle:
-    a slender hull feels only the normal force), and the hull's pitch in the
-    projection (small angles).  Deterministic apart from the phase.
+    1. **Inertia** (Froude-Krylov + added mass, the Morison term) of the vertical
+       water acceleration, integrated along the hull (station ``xi``, nose at +L/2,
+       phase ``chi + direction k xi``) - the body-frame force of :meth:`force`::
+
+           Z(t) = heave_amplitude * exp(-k z) * cos(chi)                  [N]
+           M(t) = direction * pitch_amplitude * exp(-k z) * sin(chi)      [N m]
+
+       ``M = -integral xi f(xi) dxi``: the moment's sign follows the direction the
+       phase runs along the hull, so a head sea (``direction = -1``) reverses it
+       (the heave force does not change).
+    2. **Lift from the orbital velocity**: the hull's lumped lift and moment
+       derivatives act on the velocity relative to the water, ``w_r = w - w_w``, so
+       a wave adds ``-Z_uw u w_w`` and ``-M_uw u w_w = M_w a omega e^{-kz} sin(chi)``
+       (``M_w = M_uw U``; it contains the Munk moment).  :meth:`water_velocity`
+       gives ``[0, w_w]`` at the vehicle's centre of buoyancy; the plant takes it
+       with the current (``step(..., current=...)``, the relative-velocity model).
+       For the paper's vehicle in a 1 m, 8 s wave this is 1404 N m at z = 0, 4.1x
+       the 342 N m of the inertia moment: the dominant wave term.
+       ``orbital_velocity`` is its amplitude ``a omega`` at z = 0 (0: off).
+
+    ``heave_amplitude``, ``pitch_amplitude`` and ``orbital_velocity`` are signed
+    amplitudes at z = 0 (a negative value is a half-period phase shift);
+    :meth:`from_wave_height` derives all three for a slender hull from the wave
+    height (set them directly only for a consistent reason).  ``phase`` is drawn
+    uniformly in [0, 2 pi) per world at reset (one wave train per world: vehicles
+    of a world differ only through their position ``x``, so a moving vehicle meets
+    the waves at its encounter frequency).  ``direction`` +1 is a wave travelling
+    north (following sea for ``u > 0``), -1 a head sea.  The depth is clipped at 0
+    (the model is not valid for a broaching hull).
+
+    Neglected (sizes in docs/plant.md): the variation of the orbital velocity along
+    the hull in the lift (the value at the centre of buoyancy is used; of relative
+    order ``k l`` with ``l`` the lever of the fins, ~0.25 for the paper's hull at 8 s);
+    the horizontal orbital velocity and the surge inertia force (for a neutrally
+    buoyant hull they cancel in the relative surge velocity, the hull drifts with
+    the water: a horizontal oscillation of ``a e^{-kz}`` is not modelled);
+    second-order forces (the mean suction towards the surface, drift); the hull's
+    pitch in the projection (small angles).  The force and the water velocity are
+    evaluated at the start of a control step and held over it.  Deterministic
+    apart from the phase.
     """
 
-    heave_amplitude: float = 0.0  # [N], heave force amplitude at z = 0 (signed)
-    pitch_amplitude: float = 0.0  # [N m], pitch moment amplitude at z = 0 (signed)
+    heave_amplitude: float = 0.0  # [N], inertia heave force amplitude at z = 0 (signed)
+    pitch_amplitude: float = 0.0  # [N m], inertia pitch moment amplitude at z = 0 (signed)
     period: float = 8.0  # [s], wave period T = 2 pi / omega
     direction: int = 1  # +1 travelling north, -1 travelling south
     gravity: float = GRAVITY  # [m/s^2]
+    orbital_velocity: float = 0.0  # [m/s], a omega: orbital velocity amplitude at z = 0
 
     def __post_init__(self) -> None:
         _set(self, "heave_amplitude",
              _real("heave_amplitude", self.heave_amplitude, lo=-1e9, hi=1e9))
         _set(self, "pitch_amplitude",
              _real("pitch_amplitude", self.pitch_amplitude, lo=-1e9, hi=1e9))
+        _set(self, "orbital_velocity",
+             _real("orbital_velocity", self.orbital_velocity, lo=-100.0, hi=100.0))
         _set(self, "period", _real("period", self.period, lo=0.0, hi=1e3, lo_open=True))
         _set(self, "gravity", _real("gravity", self.gravity, lo=0.0, hi=100.0, lo_open=True))
         if self.direction not in (1, -1) or isinstance(self.direction, bool):
@@ -312,7 +242,17 @@ class NearSurfaceWaves:
 
     @property
     def enabled(self) -> bool:
+        return self.has_force or self.has_orbital_velocity
+
+    @property
+    def has_force(self) -> bool:
+        """True when :meth:`force` can be non-zero."""
         return self.heave_amplitude != 0.0 or self.pitch_amplitude != 0.0
+
+    @property
+    def has_orbital_velocity(self) -> bool:
+        """True when :meth:`water_velocity` can be non-zero."""
+        return self.orbital_velocity != 0.0
 
     @property
     def omega(self) -> float:
@@ -348,9 +288,14 @@ class NearSurfaceWaves:
         is ``a omega^2 exp(-k z) cos(chi)`` (positive down).  The Morison inertia
         force per unit length on a cylinder of cross-section ``S = pi d^2/4`` is
         ``C_M rho S`` times it (``C_M = 1 + C_a = 2`` for a circle: Froude-Krylov
-        plus added mass).  Integrating over the hull ``xi in [-L/2, L/2]`` (nose
-        at +L/2; a downward force ahead of the centre pitches the nose down)::
+        plus added mass).  At station ``xi`` (nose at +L/2) the phase is
+        ``chi + direction k xi``; integrating over ``xi in [-L/2, L/2]``, with
+        ``M = -integral xi f dxi`` (a downward force ahead of the centre pitches the
+        nose down) and ``sin(direction k xi) = direction sin(k xi)``::
 
+            Z = f0 cos(chi) integral cos(k xi) dxi = heave_amplitude cos(chi)
+            M = direction f0 sin(chi) integral xi sin(k xi) dxi
+              = direction pitch_amplitude sin(chi)
             heave_amplitude = f0 * 2 sin(kL/2) / k
             pitch_amplitude = f0 * 2 (sin(kL/2)/k^2 - (L/2) cos(kL/2)/k)
             f0 = C_M rho S a omega^2
@@ -358,6 +303,8 @@ class NearSurfaceWaves:
         Both are positive for a hull shorter than a wavelength (kL < 2 pi); for a
         short hull (kL -> 0) heave_amplitude -> C_M rho S L a omega^2 (the
         Morison force on the whole volume) and pitch_amplitude -> f0 k L^3 / 12.
+        ``orbital_velocity = a omega`` (the lift it causes is the plant's, through
+        the hull's own derivatives: see the class docstring).
 
         Parameters
         ----------
@@ -383,7 +330,8 @@ class NearSurfaceWaves:
         half = 0.5 * k * length
         heave = f0 * 2.0 * math.sin(half) / k
         pitch = f0 * 2.0 * (math.sin(half) / k**2 - 0.5 * length * math.cos(half) / k)
-        return dataclasses.replace(shape, heave_amplitude=heave, pitch_amplitude=pitch)
+        return dataclasses.replace(shape, heave_amplitude=heave, pitch_amplitude=pitch,
+                                   orbital_velocity=0.5 * height * omega)
 
     def force(self, t: np.ndarray | float, x: np.ndarray, phase: np.ndarray) -> np.ndarray:
         """Body-frame ``[X, Z, M]`` [N, N, N m], shape ``x.shape[:-1] + (3,)``.
@@ -397,13 +345,31 @@ class NearSurfaceWaves:
         phase
             Wave phase [rad], broadcastable to ``x.shape[:-1]``.
         """
-        k = self.wavenumber
-        chi = self.direction * k * x[..., X_IDX] - self.omega * np.asarray(t) + phase
-        decay = np.exp(-k * np.maximum(x[..., Z], 0.0))
+        chi, decay = self._phase_and_decay(t, x, phase)
         out = np.zeros(np.broadcast_shapes(x.shape[:-1], np.shape(chi)) + (3,))
         out[..., 1] = self.heave_amplitude * decay * np.cos(chi)
-        out[..., 2] = self.pitch_amplitude * decay * np.sin(chi)
+        # the phase runs along the hull as direction * k * xi: the moment's sign
+        # follows the direction (M = -integral xi f dxi; from_wave_height)
+        out[..., 2] = (self.direction * self.pitch_amplitude) * decay * np.sin(chi)
         return out
+
+    def water_velocity(self, t: np.ndarray | float, x: np.ndarray,
+                       phase: np.ndarray) -> np.ndarray:
+        """Orbital velocity ``[north, down]`` [m/s] at the vehicles' centres of buoyancy,
+        shape ``x.shape[:-1] + (2,)``: ``[0, -orbital_velocity e^{-kz} sin(chi)]``.
+
+        Only the vertical component (the class docstring says why the horizontal one
+        is left out).  Arguments as :meth:`force`.
+        """
+        chi, decay = self._phase_and_decay(t, x, phase)
+        out = np.zeros(np.broadcast_shapes(x.shape[:-1], np.shape(chi)) + (2,))
+        out[..., 1] = -self.orbital_velocity * decay * np.sin(chi)
+        return out
+
+    def _phase_and_decay(self, t, x, phase):
+        k = self.wavenumber
+        chi = self.direction * k * x[..., X_IDX] - self.omega * np.asarray(t) + phase
+        return chi, np.exp(-k * np.maximum(x[..., Z], 0.0))
 
 
 # --------------------------------------------------------------------------- pitch moment
@@ -597,7 +563,13 @@ class Disturbances:
     @property
     def has_external(self) -> bool:
         """True when :meth:`DisturbanceState.external` can be non-zero."""
-        return self.waves.enabled or self.pitch_moment.enabled
+        return self.waves.has_force or self.pitch_moment.enabled
+
+    @property
+    def has_water_velocity(self) -> bool:
+        """True when :meth:`DisturbanceState.water_velocity` can be non-zero (a current,
+        or waves with an orbital velocity)."""
+        return self.current.enabled or self.waves.has_orbital_velocity
 
     @classmethod
     def from_dict(cls, spec: Mapping[str, Any] | None) -> Disturbances:
@@ -749,7 +721,7 @@ class DisturbanceState:
         if cfg.pitch_moment.enabled:
             self._advance(np.broadcast_to(np.asarray(t, dtype=float), shape))
             out[..., 2] += self._n_const + self._n_ou
-        if cfg.waves.enabled:
+        if cfg.waves.has_force:
             out += cfg.waves.force(t, x, self._phase)
         return out
 
@@ -776,6 +748,19 @@ class DisturbanceState:
         if not cur.enabled:
             return np.zeros(x.shape[:-1] + (2,))
         return cur.velocity(x[..., Z])
+
+    def water_velocity(self, t: float | np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Earth-frame water velocity ``[north, down]`` [m/s] at each vehicle: the
+        current at its depth plus the waves' orbital velocity at time ``t`` [s] (as
+        :meth:`external`).  Pass it to ``step(..., current=...)``.
+
+        Shape ``x.shape[:-1] + (2,)``; exact zeros when neither is on.
+        """
+        out = self.current_at(x)
+        waves = self.config.waves
+        if waves.has_orbital_velocity:
+            out = out + waves.water_velocity(t, x, self._phase)
+        return out
 
     def measure(self, x: np.ndarray) -> np.ndarray:
         """What the vehicles observe: a noisy copy of ``x`` (``batch_shape + (6,)``).

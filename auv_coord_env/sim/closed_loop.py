@@ -17,18 +17,15 @@ from ..control.smc import (
     AdaptiveSlidingModeController,
     OwnMeasurements,
     SlidingModeController,
+    paper_adaptation_signal,
 )
 from ..dynamics.integrate import step
-from ..dynamics.plant import THETA, PlantCoefficients, Q, U, W, Z
+from ..dynamics.plant import THETA, PlantCoefficients, Q, Z, depth_rate
 from ..graph import CommGraph
 from .schedule import DepthSchedule
 
+# depth_rate (eq. 8) lives in dynamics.plant; re-exported here for its old callers.
 __all__ = ["Trajectory", "simulate", "depth_rate"]
-
-
-def depth_rate(x: np.ndarray) -> np.ndarray:
-    """dz/dt = -u sin(theta) + w cos(theta), eq. (8); shape x.shape[:-1]."""
-    return -x[..., U] * np.sin(x[..., THETA]) + x[..., W] * np.cos(x[..., THETA])
 
 
 @dataclass
@@ -129,9 +126,9 @@ def simulate(
         )
         sigma = None
         if centralised:
-            # (65) as printed: sigma = (L^{-1} S)_i needs every vehicle's surface.
+            # the proof's sigma = (L^{-T} S)_i of (65) needs every vehicle's surface
             s_all = controller._terms(own, inbox)["s"]
-            sigma = np.linalg.solve(lf, s_all[0])[None]
+            sigma = paper_adaptation_signal(s_all, lf)
         terms = controller.compute(own, inbox, dt, sigma=sigma)
         command = np.clip(terms.rudder, -limit, limit)  # the actuator's range
         xs[k] = x[0]
