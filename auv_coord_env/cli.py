@@ -147,7 +147,8 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--overwrite", action="store_true", help="replace an existing model in --out")
     tr.add_argument("--threads", type=_positive_int, default=1,
                     help="torch threads (default 1)")
-    tr.add_argument("--verbose", type=_nonnegative_int, default=0, help="SB3 verbosity (0 none, 1 info, 2 debug)")
+    tr.add_argument("--verbose", type=_nonnegative_int, default=0,
+                    help="SB3 verbosity (0 none, 1 info, 2 debug)")
     # the RLlib engine (docs/distributed.md); --checkpoint-freq, --seed, --config, --n-envs
     # (worlds per env runner), --env-config/--env-kwargs, --hyperparams, --overwrite and
     # --no-tensorboard apply to it too
@@ -217,7 +218,8 @@ def _float_list(text: str) -> list[float]:
     try:
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers, got {text!r}") from None
 
 
 def _depth_range(text: str) -> tuple[float, float] | None:
@@ -317,11 +319,11 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
                 batch=not args.no_batch, plot_episodes=args.plot_episodes, progress=log,
                 command=command, ray=args.ray,
             )
-            text = format_summary(result)
+            text, files = format_summary(result), result.files
         else:
             from .experiments import robustness as rb
 
-            result = rb.run_robustness(
+            sweep = rb.run_robustness(
                 args.policies, args.scenarios, args.episodes, args.seed, args.out,
                 duration=args.duration, initial_depth_range=args.initial_depth_range,
                 batch=not args.no_batch, progress=log, command=command,
@@ -331,13 +333,13 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
                 else args.availability,
                 schedule=not args.no_schedule, ray=args.ray,
             )
-            text = rb.format_robustness(result)
+            text, files = rb.format_robustness(sweep), sweep.files
     except (ValueError, TypeError, FileNotFoundError, ImportError, ConnectionError) as exc:
         print(f"auv-coord {args.command}: error: {exc}", file=sys.stderr)
         return 2
     if not args.quiet:
         print(text)
-        print(f"wrote {len(result.files)} files to {args.out}")
+        print(f"wrote {len(files)} files to {args.out}")
     return 0
 
 

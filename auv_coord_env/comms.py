@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .graph import CommGraph
 
@@ -105,8 +106,8 @@ class SlotTable:
         pitch: np.ndarray,
         pitch_rate: np.ndarray,
         message: np.ndarray,
-        desired_depth: np.ndarray,
-        desired_depth_rate: np.ndarray,
+        desired_depth: ArrayLike,
+        desired_depth_rate: ArrayLike,
     ) -> Inbox:
         """Ideal delivery (no delay or loss): every packet arrives this step.
 

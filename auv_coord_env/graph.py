@@ -148,12 +148,14 @@ class CommGraph:
 
     @cached_property
     def degree(self) -> np.ndarray:
-        """Degree matrix ``Delta`` with ``delta_ii = sum_j a*_ij`` (Sec. 2.2), shape ``(n+1, n+1)``."""
+        """Degree matrix ``Delta``, ``delta_ii = sum_j a*_ij`` (Sec. 2.2); shape ``(n+1, n+1)``."""
         return _readonly(np.diag(self.adjacency.sum(axis=1)))
 
     @cached_property
     def normalized_adjacency(self) -> np.ndarray:
-        """Normalized adjacency ``A``: ``a_ij = a*_ij / delta_ii`` if ``delta_ii != 0`` else ``a*_ij``.
+        """Normalized adjacency ``A``.
+
+        ``a_ij = a*_ij / delta_ii`` if ``delta_ii != 0`` else ``a*_ij``.
 
         Row 0 (the leader) stays zero; rows ``1..n`` sum to 1 (Sec. 2.2).
         """
@@ -174,7 +176,9 @@ class CommGraph:
 
     @cached_property
     def normalized_laplacian_inverse(self) -> np.ndarray:
-        """Inverse ``L^{-1}``; equals ``sum_{i=0}^{n} A^i`` for acyclic graphs (text after eq. (11)).
+        """Inverse ``L^{-1}``.
+
+        Equals ``sum_{i=0}^{n} A^i`` for acyclic graphs (text after eq. (11)).
 
         Raises
         ------
@@ -198,7 +202,7 @@ class CommGraph:
 
     @cached_property
     def leader_connected(self) -> np.ndarray:
-        """Boolean array of shape ``(n,)``: True where vehicle ``i`` hears ``v0`` (``a*_i0 > 0``)."""
+        """Boolean array, shape ``(n,)``: True where vehicle ``i`` hears ``v0`` (``a*_i0 > 0``)."""
         return _readonly(self.adjacency[1:, 0] > 0.0)
 
     def in_neighbours(self, i: int) -> tuple[int, ...]:
@@ -226,7 +230,9 @@ class CommGraph:
 
     @cached_property
     def edges(self) -> EdgeList:
-        """Edge list ``(src, dst, weight)`` of the normalized adjacency, one entry per edge ``j -> i``.
+        """Edge list ``(src, dst, weight)`` of the normalized adjacency.
+
+        One entry per edge ``j -> i``.
 
         Sorted by receiver ``dst`` then sender ``src``; ``weight[k] = a_{dst[k], src[k]}``.
         """
@@ -717,7 +723,8 @@ def make_graph(
             if not isinstance(rng, np.random.Generator):
                 if isinstance(rng, bool) or not isinstance(rng, (int, np.integer)):
                     raise TypeError(
-                        f"rng must be a numpy.random.Generator or an int seed, got {type(rng).__name__}"
+                        "rng must be a numpy.random.Generator or an int seed, "
+                        f"got {type(rng).__name__}"
                     )
                 rng = np.random.default_rng(int(rng))
             return random_spanning_tree(n, rng, extra_edges=extra_edges, leader_links=leader_links)
@@ -755,7 +762,8 @@ def edge_list(name: str, edges: object, n: int) -> list[tuple[int, int, float]]:
     """``[[i, j], ...]`` or ``[[i, j, weight], ...]`` (vehicle i hears node j, 0 = v0) as
     ``(i, j, weight)`` triples, checked against ``n`` vehicles; errors name ``name[k]``."""
     if isinstance(edges, (str, bytes)) or not isinstance(edges, (list, tuple)):
-        raise TypeError(f"{name}: expected a list of [i, j] (vehicle i hears node j), got {edges!r}")
+        raise TypeError(
+            f"{name}: expected a list of [i, j] (vehicle i hears node j), got {edges!r}")
     out = []
     for k, e in enumerate(edges):
         ok = isinstance(e, (list, tuple)) and len(e) in (2, 3) and all(

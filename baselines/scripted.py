@@ -134,7 +134,8 @@ class ScriptedPolicy:
     ) -> None:
         self.model = _pitch_model(model)
         _check_type("layout", layout, ObservationLayout)
-        for name, value, high in (("dt", dt, math.inf), ("rudder_limit", rudder_limit, math.pi / 2)):
+        limits = (("dt", dt, math.inf), ("rudder_limit", rudder_limit, math.pi / 2))
+        for name, value, high in limits:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) \
                     or not (math.isfinite(value) and 0 < value <= high):
                 raise ValueError(f"{name}: must be a finite number in (0, {high:g}], got {value!r}")

@@ -125,7 +125,7 @@ def test_summary_interval_is_mean_ci_of_the_csv_column(run):
                 ci = metrics.mean_ci(values)
                 assert stat["mean"] == ci.mean and stat["n"] == ci.n
                 assert stat["half_width"] == ci.half_width or (
-                    math.isnan(ci.half_width) and stat["half_width"] is None
+                    (math.isnan(ci.half_width) and stat["half_width"] is None)
                     or math.isnan(stat["half_width"]))
 
 

@@ -57,7 +57,7 @@ def test_figure1_pitch_errors_match_eq29_when_references_are_zero():
     th = np.array([0.1, -0.2, 0.05])
     inbox = _inbox(g, [10, 12, 8], [0, 0, 0], th, [0, 0, 0], [0, 0, 0], [0, 0, 0])
     c = _controller_with_reference(SlidingModeController, 3, 0.0, 0.0)
-    e = c._terms(_own([U0] * 3, [0] * 3, [0] * 3, [10, 12, 8], th), inbox)["e"][0]
+    e = c.loop_terms(_own([U0] * 3, [0] * 3, [0] * 3, [10, 12, 8], th), inbox)["e"][0]
     np.testing.assert_allclose(e, [0.1, -0.2 - 0.1, 0.05 + 0.1 - 0.05], atol=1e-15)
 
 
@@ -66,7 +66,7 @@ def test_figure1_depth_errors_match_eq15():
     z = np.array([10.0, 12.0, 8.0])
     inbox = _inbox(g, z, [0, 0, 0], [0] * 3, [0] * 3, [0] * 3, [0] * 3, zd=20.0)
     c = _controller_with_reference(SlidingModeController, 3, 0.0, 0.0)
-    zt = c._terms(_own([U0] * 3, [0] * 3, [0] * 3, z, [0] * 3), inbox)["z_tilde"][0]
+    zt = c.loop_terms(_own([U0] * 3, [0] * 3, [0] * 3, z, [0] * 3), inbox)["z_tilde"][0]
     # z1 - z_d, z2 - z1, z3 - (z1 + z2)/2
     np.testing.assert_allclose(zt, [-10.0, 2.0, -3.0], atol=1e-15)
 
@@ -85,7 +85,7 @@ def test_pitch_error_is_L_times_tracking_error_and_L_inv_S_is_xi(n, seed, extra)
     z = rng.uniform(5, 30, n)
     inbox = _inbox(g, z, np.zeros(n), th, q, thd, thd_rate)
     c = _controller_with_reference(SlidingModeController, n, thd, thd_rate)
-    tr = c._terms(_own(np.full(n, U0), np.zeros(n), q, z, th), inbox)
+    tr = c.loop_terms(_own(np.full(n, U0), np.zeros(n), q, z, th), inbox)
     lf = g.normalized_laplacian[1:, 1:]
     np.testing.assert_allclose(tr["e"][0], lf @ (th - thd), atol=1e-12)
     np.testing.assert_allclose(np.linalg.solve(lf, tr["s"][0]), tr["xi"][0], atol=1e-10)
@@ -96,7 +96,7 @@ def test_pitch_command_for_a_10m_error_is_the_0p5_m_per_s_descent_pitch():
     g = star(1)
     inbox = _inbox(g, [10.0], [0.0], [0.0], [0.0], [0.0], [0.0], zd=20.0)
     c = _controller_with_reference(SlidingModeController, 1, 0.0, 0.0)
-    tf = c._terms(_own([U0], [0.0], [0.0], [10.0], [0.0]), inbox)["theta_f"][0, 0]
+    tf = c.loop_terms(_own([U0], [0.0], [0.0], [10.0], [0.0]), inbox)["theta_f"][0, 0]
     assert math.degrees(tf) == pytest.approx(-math.degrees(math.asin(0.5 / U0)), abs=1e-12)
     assert math.degrees(tf) == pytest.approx(-4.17, abs=0.01)
 
@@ -108,10 +108,10 @@ def test_pitch_command_saturates_and_guards_arcsin():
     c.reset((1, 1))
     own = _own([U0], [0.0], [0.0], [0.0], [0.0])
     # 100 m error: Phi_z caps the commanded rate at lambda_z * Phi_z = 0.5 m/s.
-    tf = c._terms(own, _inbox(g, [0.0], [0], [0], [0], [0], [0], zd=100.0))["theta_f"][0, 0]
+    tf = c.loop_terms(own, _inbox(g, [0.0], [0], [0], [0], [0], [0], zd=100.0))["theta_f"][0, 0]
     assert tf == pytest.approx(-math.asin(0.5 / U0), abs=1e-12)
     # A desired-depth rate of 50 m/s (|mu| > 1): guarded at the max path angle.
-    tf = c._terms(own, _inbox(g, [0.0], [0], [0], [0], [0], [0], zd=0.0, zd_rate=50.0))
+    tf = c.loop_terms(own, _inbox(g, [0.0], [0], [0], [0], [0], [0], zd=0.0, zd_rate=50.0))
     assert tf["theta_f"][0, 0] == pytest.approx(-gains.max_path_angle, abs=1e-12)
 
 
@@ -121,7 +121,7 @@ def test_angle_of_attack_enters_with_the_ned_sign():
     g = star(1)
     c = _controller_with_reference(SlidingModeController, 1, 0.0, 0.0)
     w = 0.3
-    tf = c._terms(_own([U0], [w], [0], [20.0], [0]), _inbox(g, [20.0], [0], [0], [0], [0], [0]))
+    tf = c.loop_terms(_own([U0], [w], [0], [20.0], [0]), _inbox(g, [20.0], [0], [0], [0], [0], [0]))
     theta_f = tf["theta_f"][0, 0]
     assert theta_f == pytest.approx(math.atan2(w, U0), abs=1e-12)
     assert -U0 * math.sin(theta_f) + w * math.cos(theta_f) == pytest.approx(0.0, abs=1e-12)
@@ -136,7 +136,7 @@ def test_smc_law_realises_the_reaching_law_on_the_nominal_model():
     c = _controller_with_reference(SlidingModeController, 1, thd, thd_rate, smc=gains)
     own = _own([U0], [0.1], [0.02], [15.0], [-0.05])
     inbox = _inbox(g, [15.0], [0.0], [-0.05], [0.02], [thd], [thd_rate])
-    tr = c._terms(own, inbox)
+    tr = c.loop_terms(own, inbox)
     delta = c.compute(own, inbox, 0.05).rudder[0, 0]
     y = np.array([U0 * 0.1, 0.02, 0.02 * 0.02, math.sin(-0.05), math.cos(-0.05)])
     q_dot = y @ MODEL.a + MODEL.b * delta  # eq. (32) with n = 0

@@ -12,8 +12,8 @@ import pytest
 from auv_coord_env.comms import SlotTable
 from auv_coord_env.dynamics import PAPER_AUV, REMUS100
 from auv_coord_env.envs.config import PRESETS, EnvConfig, RewardWeights
-from auv_coord_env.faults.topology import Topology
 from auv_coord_env.envs.core import FleetCore, ObservationLayout
+from auv_coord_env.faults.topology import Topology
 from auv_coord_env.graph import chain, figure1, star
 from auv_coord_env.sim import DepthSchedule
 

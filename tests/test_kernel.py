@@ -304,7 +304,8 @@ def test_current_on_the_compiled_path_equals_integrate_step(needs_numba):
     """The water current (relative-velocity form) on the kernel: one model and one per
     world and vehicle (model mismatch), with and without an external force."""
     rng = np.random.default_rng(12)
-    for params, shape in ((coefficients(PAPER_AUV), (2, 3)), (coefficients(mixed_fleet(4)), (4, 3))):
+    cases = ((coefficients(PAPER_AUV), (2, 3)), (coefficients(mixed_fleet(4)), (4, 3)))
+    for params, shape in cases:
         x = perturbed_state(shape, rng)
         current = np.stack((rng.uniform(-0.5, 0.5, shape), rng.uniform(-0.05, 0.05, shape)), -1)
         cmd = rng.uniform(-0.3, 0.3, shape)

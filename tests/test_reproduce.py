@@ -11,13 +11,13 @@ import pytest
 
 from auv_coord_env.cli import main
 from auv_coord_env.control import AdaptationGains
+from auv_coord_env.dynamics import PAPER_AUV
 from auv_coord_env.experiments.reproduce import (
     PaperSetup,
     reaching_time,
     run_paper,
     uncertain_plant,
 )
-from auv_coord_env.dynamics import PAPER_AUV
 
 METRIC_KEYS = {
     "final_depth_error_m", "depth_settling_time_s", "surface_convergence_time_s",
@@ -119,3 +119,26 @@ def test_distributed_surface_adaptation_removes_the_steady_state_error():
     assert err["asmc"] < 0.1, err
     assert err["smc"] > 0.2, err  # the model error leaves SMC off depth: a real comparison
     assert np.all(np.abs(runs["asmc"].rudder) <= PAPER_AUV.rudder_limit + 1e-12)
+
+
+def test_batched_runs_equal_single_runs():
+    """simulate_many flies each controller in its own world: the same as flying it alone
+    (the reproduction batches its variants this way)."""
+    from auv_coord_env.dynamics.plant import coefficients
+    from auv_coord_env.sim.closed_loop import simulate, simulate_many
+    from auv_coord_env.sim.schedule import DepthSchedule
+
+    setup = dataclasses.replace(PaperSetup(), duration=10.0)
+    plant = coefficients(setup.plant)
+    kw = {"dt": setup.dt, "substeps": setup.substeps, "n_steps": setup.n_steps}
+    sched = DepthSchedule.constant(setup.desired_depth)
+    batched = simulate_many(setup.controllers(), setup.graph, plant, setup.initial_state(),
+                            sched, **kw)
+    assert len(batched) == 5
+    for name, ctrl in setup.controllers().items():
+        alone = simulate(ctrl, setup.graph, plant, setup.initial_state(), sched, **kw)
+        for field in ("x", "rudder", "command", "surface", "theta_d", "theta_f"):
+            np.testing.assert_allclose(getattr(batched[name], field), getattr(alone, field),
+                                       rtol=0, atol=1e-12, err_msg=f"{name}.{field}")
+    # the variants really differ (the batch did not fly one controller everywhere)
+    assert not np.allclose(batched["smc"].rudder, batched["smc_boundary_layer"].rudder)

@@ -14,16 +14,16 @@ import yaml
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("pettingzoo")
 
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.env_checker import check_env  # noqa: E402
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env
 
-import auv_coord_env  # noqa: E402
-from auv_coord_env import rl  # noqa: E402
-from auv_coord_env.cli import build_parser  # noqa: E402
-from auv_coord_env.cli import main as cli_main  # noqa: E402
-from auv_coord_env.rl.config import parse_key_values, resolve_config, yaml_load  # noqa: E402
-from auv_coord_env.rl.policy import LearnedPolicy  # noqa: E402
-from auv_coord_env.rl.vec_env import SharedPolicyVecEnv  # noqa: E402
+import auv_coord_env
+from auv_coord_env import rl
+from auv_coord_env.cli import build_parser
+from auv_coord_env.cli import main as cli_main
+from auv_coord_env.rl.config import parse_key_values, resolve_config, yaml_load
+from auv_coord_env.rl.policy import LearnedPolicy
+from auv_coord_env.rl.vec_env import SharedPolicyVecEnv
 
 pytestmark = pytest.mark.filterwarnings(
     "ignore:.*(infinity|recommend|not able to test|unbounded|symmetric|normalized).*:UserWarning"
@@ -121,7 +121,7 @@ def test_vec_env_resets_only_the_world_that_terminated():
     venv.reset()
     act = np.zeros((6, 3))
     act[0:3, 0] = -0.2  # world 0: trailing edge up -> nose up -> breaches the surface
-    for k in range(400):
+    for k in range(400):  # noqa: B007 - k is read after the loop
         obs, _, dones, infos = venv.step(act)
         if dones.any():
             break
@@ -227,9 +227,11 @@ def test_train_saves_model_config_versions_and_reloads(tmp_path, algo, env):
 
 
 def test_refuses_to_overwrite_a_model(tmp_path):
-    _train(tmp_path, "ppo", SINGLE, "run", timesteps=64, n_envs=1, hyperparams={"batch_size": 32})
+    _train(tmp_path, "ppo", SINGLE, "run", timesteps=64, n_envs=1,
+               hyperparams={"batch_size": 32})
     with pytest.raises(FileExistsError, match="overwrite"):
-        _train(tmp_path, "ppo", SINGLE, "run", timesteps=64, n_envs=1, hyperparams={"batch_size": 32})
+        _train(tmp_path, "ppo", SINGLE, "run", timesteps=64, n_envs=1,
+               hyperparams={"batch_size": 32})
 
 
 def test_resume_continues_the_step_count(tmp_path):
@@ -366,7 +368,7 @@ def test_shipped_model_acts_on_the_paper_env():
         assert set(actions) == set(env.agents)
         for agent, a in actions.items():
             assert env.action_space(agent).contains(a)
-        obs, _, terms, truncs, _ = env.step(actions)
+        obs, _, terms, _, _ = env.step(actions)
         assert not any(terms.values())
     # batched call on (B, N, obs_dim) agrees with the per-agent dict call, up to float32
     # rounding (torch's matmul is not bit-identical across batch sizes: 6 rows vs 3)
@@ -388,13 +390,14 @@ def test_short_paper_training_survives_the_paper_episode(tmp_path):
 
 def test_shipped_fault_trained_model_flies_a_faulty_paper_env():
     path = SHIPPED.parent / "ppo_paper_faults"
-    assert {"model.zip", "config.yaml", "run.yaml", "TRAINING.md"} <= {p.name for p in path.iterdir()}
+    expected = {"model.zip", "config.yaml", "run.yaml", "TRAINING.md"}
+    assert expected <= {p.name for p in path.iterdir()}
     cfg = yaml.safe_load((path / "config.yaml").read_text())
     assert cfg["env_kwargs"]["link_faults"]["delay_steps"] == 4  # it was trained with faults
     pol = LearnedPolicy.load(path)
     env = auv_coord_env.parallel_env(preset="paper", link_faults={"delay_steps": 10})
     obs, _ = env.reset(seed=0)
     for _ in range(200):
-        obs, _, terms, _, infos = env.step(pol.act(obs))
+        obs, _, terms, _, _ = env.step(pol.act(obs))
         assert not any(terms.values())
     assert all(np.isfinite(o).all() for o in obs.values())

@@ -13,13 +13,12 @@ import yaml
 
 from auv_coord_env.cli import main
 from auv_coord_env.dynamics import REMUS100
-from auv_coord_env.envs.config import EnvConfig
+from auv_coord_env.envs.config import EnvConfig, load_scenario
 from auv_coord_env.envs.pettingzoo_env import parallel_env
 from auv_coord_env.experiments.reproduce import FIGURES, reproduce
-from auv_coord_env.registration import register_envs
-from auv_coord_env.envs.config import load_scenario
 from auv_coord_env.experiments.simulate import run_scenario
 from auv_coord_env.files import list_scenarios, scenario_dir
+from auv_coord_env.registration import register_envs
 from baselines import make_policy
 
 pytestmark = pytest.mark.filterwarnings(
@@ -96,7 +95,8 @@ def test_the_full_example_of_the_docs_loads_and_runs(tmp_path):
     [
         ({"n_vehicle": 3}, TypeError, r"unknown key\(s\) \['n_vehicle'\]; allowed: \["),
         ({"n_vehicles": "three"}, TypeError, r"n_vehicles: expected an integer >= 1, got 'three'"),
-        ({"control_dt": -0.05}, ValueError, r"control_dt: must be a finite number > 0 s, got -0.05"),
+        ({"control_dt": -0.05}, ValueError,
+         r"control_dt: must be a finite number > 0 s, got -0.05"),
         ({"initial_depths": [1.0, 2.0, 500.0]}, ValueError,
          r"initial_depths\[2\]: must be a finite number in \[0, 100\] m, got 500.0"),
         ({"link_faults": {"loss_probability": 2.0}}, ValueError,

@@ -263,7 +263,8 @@ class SlidingModeController:
         if not isinstance(model, PitchModel):
             raise TypeError(f"model: expected a PitchModel, got {type(model).__name__}")
         if model.b == 0 or not np.isfinite(model.b):
-            raise ValueError(f"model.b: rudder effectiveness must be finite and non-zero, got {model.b}")
+            raise ValueError(
+                f"model.b: rudder effectiveness must be finite and non-zero, got {model.b}")
         self.model = model
         self.depth = depth or DepthLoopGains()
         self.smc = smc or SMCGains()
@@ -296,7 +297,12 @@ class SlidingModeController:
         phi = self.smc.boundary_layer
         return np.sign(s) if phi == 0 else np.clip(s / phi, -1.0, 1.0)
 
-    def _terms(self, own: OwnMeasurements, inbox: Inbox) -> dict[str, np.ndarray]:
+    def loop_terms(self, own: OwnMeasurements, inbox: Inbox) -> dict[str, np.ndarray]:
+        """Both loops' signals of this step, by symbol (``s`` the surface (33), ...).
+
+        Reads the controller state without advancing it; :meth:`compute` advances it.
+        The centralised adaptation signal needs every vehicle's surface ``s`` first.
+        """
         st, g = self.state, self.depth
         # Outer loop. (15)-(16): z_tilde_i = z_i - sum_j a_ij z_j, leader z_0 = z_d.
         z_ref, z_ref_rate = coordinated_depth_reference(inbox)
@@ -354,7 +360,7 @@ class SlidingModeController:
 
         ``sigma`` is only used by the adaptive controller's centralised variant.
         """
-        tr = self._terms(own, inbox)
+        tr = self.loop_terms(own, inbox)
         # (37): delta = c [ -T s - K sgn s - a Y - N sgn s + theta_d_ddot - Lambda L q ].
         x_bracket = (
             self._reach(tr["s"], self.smc.n)
@@ -415,7 +421,7 @@ class AdaptiveSlidingModeController(SlidingModeController):
         sigma: np.ndarray | None = None,
     ) -> ControlTerms:
         ad, ex = self.adaptation, self.state.extra
-        tr = self._terms(own, inbox)
+        tr = self.loop_terms(own, inbox)
         s = tr["s"]
         # (64): X = -T s - K sgn s - a_hat Y - N_hat sgn s + theta_d_ddot - Lambda L q.
         x_bracket = (

@@ -14,7 +14,7 @@ import numpy as np
 from .equations import rk4_combine
 from .plant import PlantCoefficients, dynamics
 
-__all__ = ["rk4_step", "actuate", "step"]
+__all__ = ["actuate", "rk4_step", "step"]
 
 
 def rk4_step(

@@ -65,7 +65,7 @@ try:  # optional dependency
 
     NUMBA_AVAILABLE: bool = True
 except ImportError:  # pragma: no cover - exercised where numba is absent
-    numba = None
+    numba = None  # type: ignore[assignment]
     NUMBA_AVAILABLE = False
 
 __all__ = [
@@ -210,9 +210,9 @@ if NUMBA_AVAILABLE:
     def _clip(v, lo, hi):  # pragma: no cover
         """``np.clip`` for one float (NaN passes through, as in numpy)."""
         # Explicit comparisons, not min/max, to keep numpy's NaN semantics.
-        if v < lo:  # noqa: PLR1730
+        if v < lo:
             v = lo
-        if v > hi:  # noqa: PLR1730
+        if v > hi:
             v = hi
         return v
 

@@ -55,8 +55,13 @@ from .vehicle import Vehicle
 
 __all__ = [
     "STATE_NAMES",
-    "U", "W", "Q", "X", "Z", "THETA",
+    "THETA",
     "PlantCoefficients",
+    "Q",
+    "U",
+    "W",
+    "X",
+    "Z",
     "coefficients",
     "depth_rate",
     "dynamics",
@@ -151,7 +156,7 @@ def coefficients(vehicles: Vehicle | Sequence | np.ndarray) -> PlantCoefficients
         flat_in = list(np.asarray(vehicles, dtype=object).ravel())
         for k, v in enumerate(flat_in):
             grid.flat[k] = v
-    flat = list(grid.ravel()) if grid.shape else [grid[()]]
+    flat: list[Vehicle] = list(grid.reshape(-1))  # a 0-d grid gives its one vehicle
     if not flat or not all(isinstance(v, Vehicle) for v in flat):
         raise TypeError("vehicles: expected a Vehicle or a (nested) sequence of Vehicle objects")
     shape = grid.shape
@@ -175,7 +180,9 @@ def level_flight_state(batch_shape: tuple[int, ...], speed, depth) -> np.ndarray
 
 
 def depth_rate(x: np.ndarray) -> np.ndarray:
-    """dz/dt = -u sin(theta) + w cos(theta), eq. (8), of states ``x`` (..., 6); shape ``x.shape[:-1]``.
+    """dz/dt = -u sin(theta) + w cos(theta), eq. (8), of states ``x`` (..., 6).
+
+    Shape ``x.shape[:-1]``.
 
     The depth rate over ground that a vehicle measures and sends
     (:func:`~.equations.z_rate`, the one definition of eq. (8)).

@@ -38,13 +38,13 @@ from functools import cached_property
 import numpy as np
 
 __all__ = [
-    "Vehicle",
-    "PitchModel",
-    "TorpedoCoefficients",
-    "TABLE1",
     "PAPER_AUV",
     "REMUS100",
+    "TABLE1",
     "VEHICLE_PRESETS",
+    "PitchModel",
+    "TorpedoCoefficients",
+    "Vehicle",
     "get_vehicle",
 ]
 
@@ -158,11 +158,13 @@ class Vehicle:
             self.rudder_rate_limit, (int, float)
         ):
             raise TypeError(
-                f"rudder_rate_limit: expected a real number in rad/s, got {self.rudder_rate_limit!r}"
+                "rudder_rate_limit: expected a real number in rad/s, "
+                f"got {self.rudder_rate_limit!r}"
             )
         if not (self.rudder_rate_limit > 0):  # also rejects NaN
             raise ValueError(
-                f"rudder_rate_limit: must be > 0 rad/s (inf for none), got {self.rudder_rate_limit!r}"
+                "rudder_rate_limit: must be > 0 rad/s (inf for none), "
+                f"got {self.rudder_rate_limit!r}"
             )
         if not self.X_uu < 0:
             raise ValueError(f"X_uu: quadratic drag must be < 0 kg/m, got {self.X_uu!r}")

@@ -401,7 +401,9 @@ class EnvConfig:
         """Episode length in control steps: ``episode_steps`` or round(duration / dt)."""
         if self.episode_steps is not None:
             return self.episode_steps
-        return round(self.episode_duration / self.control_dt)
+        duration = self.episode_duration
+        assert duration is not None  # __post_init__ sets one of the two
+        return round(duration / self.control_dt)
 
     @property
     def duration(self) -> float:

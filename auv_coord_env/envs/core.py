@@ -53,7 +53,14 @@ from ..comms import SlotTable
 from ..dynamics.integrate import step as plant_step
 from ..dynamics.kernel import fast_step as compiled_plant_step
 from ..dynamics.plant import (
-    THETA, PlantCoefficients, Q, X, Z, coefficients, depth_rate, level_flight_state,
+    THETA,
+    PlantCoefficients,
+    Q,
+    X,
+    Z,
+    coefficients,
+    depth_rate,
+    level_flight_state,
 )
 from ..faults.network import Network
 from .config import EnvConfig
@@ -337,6 +344,7 @@ class FleetCore:
         element for element (tested).  A new object: the plant kernel's pack cache is
         keyed by it."""
         old = self.plant
+        assert self.true_vehicles is not None  # only called with a model mismatch
         if every or old.shape != (self.n_worlds, self.n_vehicles):
             return coefficients(self.true_vehicles)
         new = coefficients(drawn)

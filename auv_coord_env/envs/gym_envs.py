@@ -20,8 +20,8 @@ import numpy as np
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import agent_infos, fleet_info
-from .results import StepResult
 from .rendering import FleetRenderer, RendersWorld0
+from .results import StepResult
 
 __all__ = ["DepthControlEnv", "FleetDepthControlEnv", "rudder_only_config"]
 
@@ -48,7 +48,10 @@ def rudder_only_config(owner: str, preset: str, config: EnvConfig | None,
 class _OneWorldEnv(RendersWorld0, gymnasium.Env):
     """Shared shell: FleetCore with one world, rudder-only actions."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    # a class constant here; gymnasium.Env annotates it as an instance attribute
+    metadata: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
+        "render_modes": ["rgb_array", "human"], "render_fps": 20,
+    }
     default_preset = "paper"
 
     def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:

@@ -17,8 +17,8 @@ from pettingzoo.utils import parallel_to_aec
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import agent_infos
-from .results import NonFiniteActions
 from .rendering import FleetRenderer, RendersWorld0
+from .results import NonFiniteActions
 
 __all__ = ["AUVCoordParallelEnv", "env", "parallel_env"]
 

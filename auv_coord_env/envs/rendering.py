@@ -14,7 +14,7 @@ not shown.  matplotlib is imported only when a frame is first rendered.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -144,7 +144,7 @@ def draw_world(ax: Any, core: FleetCore, world: int = 0) -> None:
             ax.annotate("", xy=head, xytext=tail, arrowprops={**arrow, **style}, zorder=2)
 
     colors = ["C0", "C1", "C2", "C3", "C4", "C5", "C6", "C8", "C9"]
-    for i in np.flatnonzero(ok):
+    for i in np.flatnonzero(ok).tolist():
         ax.plot([along[i]], [depth[i]], marker=_hull_marker(pitch[i]), ms=22,
                 color=colors[i % len(colors)], mec="k", mew=0.6, ls="none", zorder=3)
         ax.annotate(f"{i + 1}", (along[i], depth[i]), xytext=(0, -13),
@@ -168,7 +168,7 @@ class RendersWorld0:
     """
 
     render_mode: str | None
-    metadata: dict[str, Any]
+    metadata: ClassVar[dict[str, Any]]
     core: FleetCore
     _renderer: FleetRenderer | None
 

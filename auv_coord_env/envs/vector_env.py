@@ -32,8 +32,8 @@ from gymnasium.vector.utils import batch_space
 
 from .config import EnvConfig
 from .core import FleetCore
-from .infos import fleet_info
 from .gym_envs import FleetDepthControlEnv, rudder_only_config
+from .infos import fleet_info
 from .rendering import FleetRenderer
 
 __all__ = ["FleetVectorEnv"]
@@ -141,7 +141,8 @@ class FleetVectorEnv(VectorEnv):
         if not np.isfinite(a).all():  # (the per-world reduction only on failure: ~10x dearer)
             finite = np.isfinite(a).all(axis=-1)
             raise ValueError(
-                f"actions: must be finite; non-finite in world(s) {np.flatnonzero(~finite).tolist()}"
+                "actions: must be finite; non-finite in world(s) "
+                f"{np.flatnonzero(~finite).tolist()}"
             )
         pending = self._autoreset
         if self.autoreset_mode == AutoresetMode.DISABLED and pending.any():
@@ -179,7 +180,12 @@ class FleetVectorEnv(VectorEnv):
             return None
         if self._renderer is None:
             self._renderer = FleetRenderer("rgb_array", fps=self.metadata["render_fps"])
-        return tuple(self._renderer.render(self.core, b) for b in range(self.num_envs))
+        frames = []
+        for b in range(self.num_envs):
+            frame = self._renderer.render(self.core, b)
+            assert frame is not None  # the rgb_array mode always returns a frame
+            frames.append(frame)
+        return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

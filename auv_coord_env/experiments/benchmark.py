@@ -19,9 +19,11 @@ Policies (:func:`scripted_policies`, or a learned one):
 ``smc-bl``     SMC with the boundary layer ``phi = k dt`` (``docs/reproduction.md``)
 ``asmc-bl``    adaptive SMC with the boundary layer ``phi = k dt``
 ``pid``        the tuned cascaded PID (``docs/baselines.md``)
-``ppo:PATH``   a trained run directory or model zip (:class:`~auv_coord_env.rl.policy.LearnedPolicy`)
+``ppo:PATH``   a trained run directory or model zip
+               (:class:`~auv_coord_env.rl.policy.LearnedPolicy`)
 ``sac:PATH``   the same for SAC
-``rllib:DIR``  an RLlib run or checkpoint directory (:class:`~auv_coord_env.rl.rllib.policy.RLlibPolicy`)
+``rllib:DIR``  an RLlib run or checkpoint directory
+               (:class:`~auv_coord_env.rl.rllib.policy.RLlibPolicy`)
 =============  ====================================================================
 
 Scenarios (:func:`resolve_scenario`): a shipped scenario name (``configs/scenarios/``:
@@ -74,10 +76,9 @@ from .rollout import Episode, rollout
 __all__ = [
     "CSV_COLUMNS",
     "LEARNED_PREFIXES",
-    "SCRIPTED",
     "METRICS",
     "PROPORTION_COLUMNS",
-    "scripted_policies",
+    "SCRIPTED",
     "BenchmarkResult",
     "BenchmarkScenario",
     "Episode",
@@ -86,12 +87,13 @@ __all__ = [
     "episode_metrics",
     "episode_seed",
     "format_summary",
+    "policy_names",
     "read_results",
     "resolve_policy",
     "resolve_scenario",
     "run_benchmark",
-    "policy_names",
     "run_episodes",
+    "scripted_policies",
     "summarize",
     "write_results",
 ]

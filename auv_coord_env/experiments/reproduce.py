@@ -44,18 +44,18 @@ from ..control.smc import (
 from ..dynamics.plant import THETA, coefficients, level_flight_state
 from ..dynamics.vehicle import PAPER_AUV, Vehicle
 from ..graph import CommGraph, figure1
-from ..sim.closed_loop import Trajectory, simulate
+from ..sim.closed_loop import Trajectory, simulate_many
 from ..sim.schedule import DepthSchedule
 
 __all__ = [
-    "PaperSetup",
     "MODEL_UNCERTAINTY",
+    "PaperSetup",
     "reaching_time",
+    "reproduce",
     "run_initial_pitch",
     "run_paper",
     "trajectory_metrics",
     "write_outputs",
-    "reproduce",
 ]
 
 #: The plant-vs-model mismatch of the reproduction (fixed before looking at results).
@@ -83,14 +83,15 @@ class PaperSetup:
     duration: float = 300.0
     dt: float = 0.05
     substeps: int = 2
-    depth: DepthLoopGains = DepthLoopGains(lambda_z=0.05)
-    smc: SMCGains = SMCGains(lam=1.0, t=0.05, k=10.0)
-    adaptation: AdaptationGains = AdaptationGains()
+    depth: DepthLoopGains = field(default_factory=lambda: DepthLoopGains(lambda_z=0.05))
+    smc: SMCGains = field(default_factory=lambda: SMCGains(lam=1.0, t=0.05, k=10.0))
+    adaptation: AdaptationGains = field(default_factory=AdaptationGains)
 
     def __post_init__(self) -> None:
         if len(self.initial_depths) != self.graph.n_vehicles:
             raise ValueError(
-                f"initial_depths: need {self.graph.n_vehicles} depths, got {len(self.initial_depths)}"
+                f"initial_depths: need {self.graph.n_vehicles} depths, "
+                f"got {len(self.initial_depths)}"
             )
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"duration: must be > 0 s, got {self.duration!r}")
@@ -99,7 +100,7 @@ class PaperSetup:
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.duration / self.dt))
+        return round(self.duration / self.dt)
 
     @property
     def boundary_layer(self) -> float:
@@ -137,17 +138,16 @@ class PaperSetup:
 
 def run_paper(setup: PaperSetup | None = None, *, variants: bool = True
               ) -> dict[str, Trajectory]:
-    """Run every controller of the setup on the same plant; trajectories by name."""
+    """Run every controller of the setup on the same plant; trajectories by name.
+
+    The runs are the worlds of one batch (one compiled plant call per step)."""
     setup = setup or PaperSetup()
     plant = coefficients(setup.plant)
     schedule = DepthSchedule.constant(setup.desired_depth)
-    return {
-        name: simulate(
-            ctrl, setup.graph, plant, setup.initial_state(), schedule,
-            dt=setup.dt, substeps=setup.substeps, n_steps=setup.n_steps,
-        )
-        for name, ctrl in setup.controllers(variants).items()
-    }
+    return simulate_many(
+        setup.controllers(variants), setup.graph, plant, setup.initial_state(), schedule,
+        dt=setup.dt, substeps=setup.substeps, n_steps=setup.n_steps,
+    )
 
 
 #: The initial pitch of the reaching-phase runs [rad] and their duration [s].

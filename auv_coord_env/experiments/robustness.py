@@ -58,17 +58,17 @@ from .benchmark import (
     BenchmarkScenario,
     NotApplicable,
     count_arg,
+    episode_metrics,
     error_bar,
     fmt_rate,
     new_figure,
     policy_names,
-    slug,
-    split_names,
-    episode_metrics,
     read_results,
     resolve_policy,
     resolve_scenario,
     run_episodes,
+    slug,
+    split_names,
 )
 
 __all__ = [
@@ -361,9 +361,9 @@ def add_iae_ratio(rows: Sequence[dict[str, Any]]) -> None:
     for r in rows:
         b = ref.get((r["base_scenario"], r["policy"], r["episode"]))
         iae = r["depth_iae_m_s"]
-        ok = b is not None and iae is not None and b["depth_iae_m_s"] \
-            and not r["terminated"] and not b["terminated"]
-        r[RATIO_COLUMN] = iae / b["depth_iae_m_s"] if ok else None
+        ok = (b is not None and iae is not None and b["depth_iae_m_s"]
+              and not r["terminated"] and not b["terminated"])
+        r[RATIO_COLUMN] = iae / b["depth_iae_m_s"] if ok and b is not None else None
 
 
 def read_robustness(path: str | PathLike) -> list[dict[str, Any]]:

@@ -151,7 +151,7 @@ class OceanCurrent:
         return self.north != 0.0 or self.down != 0.0 or any(s != 0.0 for s in self.profile_north)
 
     def velocity(self, depth: np.ndarray) -> np.ndarray:
-        """Water velocity ``[north, down]`` [m/s] at depth ``depth`` [m]; shape ``depth.shape + (2,)``."""
+        """Water velocity ``[north, down]`` [m/s] at ``depth`` [m]; shape ``depth.shape + (2,)``."""
         z = np.asarray(depth, dtype=float)
         out = np.zeros(z.shape + (2,))
         if self.profile_depths:
@@ -655,7 +655,8 @@ class DisturbanceState:
         shape = tuple(int(n) for n in batch_shape)
         if len(shape) < 1 or any(n < 1 for n in shape):
             raise ValueError(
-                f"batch_shape: must be (B, N) with positive sizes (vehicles last), got {batch_shape!r}"
+                "batch_shape: must be (B, N) with positive sizes (vehicles last), "
+                f"got {batch_shape!r}"
             )
         cfg = self.config
         self._rng = rng

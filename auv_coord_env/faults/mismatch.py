@@ -94,19 +94,21 @@ class ModelMismatch:
         Absolute bound [N] on the buoyancy, in [0, 1e9).
     """
 
-    relative: Mapping[str, float] | tuple[tuple[str, float], ...] = field(default=())
+    # Holds the normalised sorted pairs; a mapping {field: bound} is accepted and converted.
+    relative: tuple[tuple[str, float], ...] = field(default=())
     x_g: float = 0.0  # [m]
     z_g: float = 0.0  # [m]
     buoyancy: float = 0.0  # [N]
 
     def __post_init__(self) -> None:
-        rel = self.relative
+        rel: object = self.relative
+        items: list[tuple[object, object]]
         if isinstance(rel, Mapping):
             items = list(rel.items())
         elif isinstance(rel, (tuple, list)) and all(
             isinstance(p, (tuple, list)) and len(p) == 2 for p in rel
         ):
-            items = [tuple(p) for p in rel]
+            items = [(p[0], p[1]) for p in rel]
         else:
             raise TypeError(
                 f"relative: expected a mapping {{field: bound}}, got {type(rel).__name__}"
@@ -134,9 +136,10 @@ class ModelMismatch:
         bad = sorted(set(absolute) - set(_ABSOLUTE_FIELDS))
         if bad:
             raise TypeError(
-                f"ModelMismatch.uniform: unknown keyword(s) {bad}; allowed: {list(_ABSOLUTE_FIELDS)}"
+                f"ModelMismatch.uniform: unknown keyword(s) {bad}; "
+                f"allowed: {list(_ABSOLUTE_FIELDS)}"
             )
-        return cls(relative={name: bound for name in fields}, **absolute)
+        return cls(relative=tuple((f, bound) for f in fields), **absolute)
 
     @classmethod
     def from_spec(cls, spec: object) -> ModelMismatch:
@@ -161,7 +164,7 @@ class ModelMismatch:
             for name in HYDRODYNAMIC_FIELDS:
                 rel.setdefault(name, r)
         try:
-            return cls(relative=rel, **kw)
+            return cls(relative=tuple(rel.items()), **kw)
         except (TypeError, ValueError) as exc:
             raise prefixed(exc, "model_mismatch") from None
 
@@ -173,11 +176,11 @@ class ModelMismatch:
     @property
     def bounds(self) -> dict[str, float]:
         """The relative bounds as a dict ``{field: r}``."""
-        return dict(self.relative)  # type: ignore[arg-type]
+        return dict(self.relative)
 
     @property
     def enabled(self) -> bool:
-        return any(r > 0 for _, r in self.relative) or any(  # type: ignore[misc]
+        return any(r > 0 for _, r in self.relative) or any(
             getattr(self, a) > 0 for a in _ABSOLUTE_FIELDS
         )
 
@@ -211,7 +214,7 @@ class ModelMismatch:
             )
         out = np.empty(shape, dtype=object)
         values: dict[str, np.ndarray] = {}
-        for name, r in self.relative:  # type: ignore[misc]
+        for name, r in self.relative:
             if r > 0:
                 values[name] = getattr(vehicle, name) * (1.0 + r * rng.uniform(-1.0, 1.0, shape))
         for name in sorted(_ABSOLUTE_FIELDS):

@@ -132,8 +132,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..comms import Inbox, SlotTable
-from ..validation import check_keys, prefixed
 from ..graph import CommGraph, validate_adjacency
+from ..validation import check_keys, prefixed
 
 __all__ = ["GilbertElliott", "LinkFaults", "Network", "TopologySchedule"]
 
@@ -170,7 +170,7 @@ def _link_delay_table(value: object) -> tuple[tuple[int, ...], ...] | None:
         return None
     name = "link_delay_steps"
     try:
-        rows = [list(r) for r in value]  # type: ignore[union-attr]
+        rows = [list(r) for r in value]  # type: ignore[attr-defined]
     except TypeError:
         raise TypeError(f"{name}: must be None or a square table (list of lists) of "
                         f"integers >= 0, got {value!r}") from None
@@ -832,7 +832,7 @@ class Network:
             self._alloc_followers(4 + m_dim)
         elif self._n_fields != 4 + m_dim:
             raise ValueError(
-                f"message: M={m_dim} differs from M={self._n_fields - 4} of the first "  # type: ignore[operator]
+                f"message: M={m_dim} differs from M={(self._n_fields or 4) - 4} of the first "
                 f"deliver() call; build a new Network for another message size"
             )
         if self._ideal:
@@ -843,9 +843,10 @@ class Network:
             self._n_inputs = np.broadcast_to(self._static_inputs, (b, n)).copy()
             dd = _per_world(desired_depth, bs, "desired_depth").reshape(bs)
             dr = _per_world(desired_depth_rate, bs, "desired_depth_rate").reshape(bs)
-            return self.slots.deliver(*(x.reshape(bs + (n,)) for x in fields), msg, dd, dr)
-        fol = self._fol
-        assert fol is not None
+            z, z_rate, pitch_, q = (x.reshape(bs + (n,)) for x in fields)
+            return self.slots.deliver(z, z_rate, pitch_, q, msg, dd, dr)
+        fol, rng, n_fields = self._fol, self._rng, self._n_fields
+        assert fol is not None and rng is not None and n_fields is not None  # set by reset/alloc
         packet = np.concatenate(fields + [msg.reshape(b, n, m_dim)], axis=-1)
         lead_packet = np.stack(
             [_per_world(desired_depth, bs, "desired_depth"),
@@ -853,7 +854,7 @@ class Network:
             axis=-1,
         )[:, None, :]  # (B, 1, 2)
 
-        rng, f, step = self._rng, self.faults, self._step
+        f, step = self.faults, self._step
         first = step == 0
         handshake = first if f.initial_handshake else np.zeros(b, dtype=bool)
 
@@ -899,7 +900,7 @@ class Network:
         denom = np.where(n_in > 0, denom, 1.0)
         weight = num_s / denom[..., None]
         lead_w = num_l / denom
-        data = np.where(usable[..., None], fol.held.reshape(b, n, k, self._n_fields), 0.0)
+        data = np.where(usable[..., None], fol.held.reshape(b, n, k, n_fields), 0.0)
         lead_data = np.where((lead_w > 0)[..., None], self._lead.held, 0.0)
         sent_step = np.where(usable, held_step, step[:, None, None])
         valid = usable

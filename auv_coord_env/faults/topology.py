@@ -88,7 +88,7 @@ class Topology:
     def schedule(self) -> TopologySchedule:
         """The :class:`~auv_coord_env.faults.network.TopologySchedule` for the Network."""
         return TopologySchedule(
-            switches=[(t, np.array(a)) for t, a in self.switches], p_fail=self.p_fail,
+            switches=tuple((t, np.array(a)) for t, a in self.switches), p_fail=self.p_fail,
             p_recover=self.p_recover, include_leader=self.include_leader,
         )
 
@@ -212,7 +212,7 @@ def _parse(spec: object, base: np.ndarray, n: int) -> tuple[Topology, Any]:
     sched = kw.pop("schedule", None) or []
     if isinstance(sched, (str, bytes)) or not isinstance(sched, Sequence):
         raise TypeError(f"topology.schedule: expected a list of [t_switch, graph], got {sched!r}")
-    switches = []
+    switches: list[tuple[float, _Adjacency]] = []
     given = []
     for k, entry in enumerate(sched):
         if isinstance(entry, (str, bytes)) or not isinstance(entry, Sequence) or len(entry) != 2:
@@ -226,7 +226,7 @@ def _parse(spec: object, base: np.ndarray, n: int) -> tuple[Topology, Any]:
                 f"{switches[-1][0]:g} then {t:g}"
             )
         adj = _schedule_graph(f"topology.schedule[{k}]", entry[1], base, n)
-        switches.append((t, adj))
+        switches.append((t, tuple(tuple(float(v) for v in row) for row in adj)))
         rel = _relative_graph(entry[1])
         given.append([t, adj.tolist() if rel is None else rel])
     try:

@@ -154,7 +154,7 @@ _Loader.add_implicit_resolver(
 
 def yaml_load(text_or_stream: Any) -> Any:
     """``yaml.safe_load`` with YAML 1.2 floats (``3e-4``)."""
-    return yaml.load(text_or_stream, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+    return yaml.load(text_or_stream, Loader=_Loader)
 
 
 def default_config_path(algo: str) -> Path:

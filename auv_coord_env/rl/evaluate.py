@@ -50,7 +50,7 @@ def paper_metrics(policy: Callable[[np.ndarray], np.ndarray], *,
     cfg = EnvConfig.from_kwargs(**dict(env_kwargs or {"preset": "paper"}))
     core = FleetCore(cfg, n_worlds=1)
     pol = policy if hasattr(policy, "reset") else _Stateless(policy)
-    ep = rollout(core, pol, np.random.default_rng(seed), seeds=[seed]).episode(0)  # type: ignore[arg-type]
+    ep = rollout(core, pol, np.random.default_rng(seed), seeds=[seed]).episode(0)
     m = metrics.episode_metrics(ep.t, ep.depth, ep.desired_depth, ep.pitch, ep.rudder,
                                 terminated=ep.termination_reason is not None, steps=ep.steps,
                                 delta_max=float(core.rudder_limit.min()))

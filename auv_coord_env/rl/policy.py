@@ -128,7 +128,7 @@ class LearnedPolicy:
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """The observation as the network saw it in training (VecNormalize statistics)."""
         obs = np.asarray(obs, dtype=np.float64)
-        if self._mean is None:
+        if self._mean is None or self._scale is None:
             return obs
         return np.clip((obs - self._mean) * self._scale, -self._clip, self._clip)
 

@@ -148,8 +148,9 @@ def make_env(cfg: TrainConfig, seed: int | None = None):
         if seed is not None:
             venv.seed(seed)
         return VecMonitor(venv)
-    import auv_coord_env  # noqa: F401  (registers the Gymnasium ids)
     from stable_baselines3.common.env_util import make_vec_env
+
+    import auv_coord_env  # noqa: F401  (registers the Gymnasium ids)
 
     return make_vec_env(cfg.env, n_envs=cfg.n_envs, seed=seed, env_kwargs=dict(cfg.env_kwargs))
 
@@ -326,11 +327,11 @@ def train(
         model_path, stats_path, _ = find_run_files(resume)
         resumed_from = str(model_path)
         steps_done = _checkpoint_timesteps(model_path)
-        meta = model_path.with_suffix(".yaml")
-        if not meta.is_file():
-            meta = model_path.parent / RUN_FILE
-        if meta.is_file():
-            with meta.open() as fh:
+        run_file = model_path.with_suffix(".yaml")
+        if not run_file.is_file():
+            run_file = model_path.parent / RUN_FILE
+        if run_file.is_file():
+            with run_file.open() as fh:
                 saved = yaml.safe_load(fh) or {}
             wall_before = float(saved.get("wall_time_s", 0.0))
             if saved.get("seed") is not None and saved["seed"] != seed:
@@ -353,7 +354,7 @@ def train(
                          "config has normalize off")
 
     tb = str(out / TENSORBOARD_DIR) if tensorboard else None
-    if resume is not None:
+    if resumed_from is not None:
         model = algo_cls.load(resumed_from, env=venv, device=device, tensorboard_log=tb,
                               verbose=verbose)
         model.set_random_seed(seg_seed)

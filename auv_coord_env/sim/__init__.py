@@ -3,4 +3,4 @@
 from .closed_loop import Trajectory, depth_rate, simulate
 from .schedule import DepthSchedule
 
-__all__ = ["Trajectory", "depth_rate", "simulate", "DepthSchedule"]
+__all__ = ["DepthSchedule", "Trajectory", "depth_rate", "simulate"]
