@@ -17,7 +17,7 @@ ROB_EPISODES    ?= 10
 PPO_MODEL       ?= baselines/models/ppo_paper
 
 .PHONY: main test test-slow reproduce lint clean rl benchmark robustness bench distributed \
-	test-distributed-pinned
+	test-distributed-pinned figures
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -95,6 +95,13 @@ bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_envs.py $(BENCH_ARGS)
 
 reproduce: main
+
+# The figures the docs embed (docs/figures/, PNG <= 150 KB each): the main job and the
+# robustness sweep into $(OUT), then docs/make_figures.py picks and compresses them.
+figures: $(VENV)/.installed
+	@$(MAKE) --no-print-directory main
+	@$(MAKE) --no-print-directory robustness ROB_SCENARIOS=paper,chain5
+	$(PY) docs/make_figures.py --isolation $(OUT) docs/figures
 
 # The suite installs the rl extra too (CPU torch first), so that the Stable-Baselines3
 # checks, the training round trip and the shipped-model test run instead of skipping;

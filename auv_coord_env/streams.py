@@ -23,7 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["SharedStream", "Streams", "WorldStreams", "as_streams"]
+__all__ = ["SharedStream", "Streams", "WorldStreams", "as_streams", "is_streams"]
 
 
 class Streams(Protocol):
@@ -38,6 +38,8 @@ class Streams(Protocol):
     def integers(self, low: int, high: int, size: tuple[int, ...]) -> np.ndarray: ...
 
     def subset(self, mask: np.ndarray) -> Streams: ...
+
+    def random_where(self, mask: np.ndarray, size: tuple[int, ...]) -> np.ndarray: ...
 
 
 class SharedStream:
@@ -63,6 +65,12 @@ class SharedStream:
 
     def subset(self, mask: np.ndarray) -> SharedStream:
         return self
+
+    def random_where(self, mask: np.ndarray, size: tuple[int, ...]) -> np.ndarray:
+        """Uniforms for the worlds where ``mask`` (shape ``(mask.sum(),) + size[1:]``).
+
+        Draws every world's numbers and keeps the masked ones, as this stream always has."""
+        return self.generator.random(size)[np.asarray(mask, dtype=bool)]
 
 
 class WorldStreams:
@@ -103,6 +111,15 @@ class WorldStreams:
         if m.shape != (len(self.generators),):
             raise ValueError(f"mask: expected shape ({len(self.generators)},), got {m.shape}")
         return WorldStreams([g for g, keep in zip(self.generators, m) if keep])
+
+    def random_where(self, mask: np.ndarray, size: tuple[int, ...]) -> np.ndarray:
+        """Uniforms for the worlds where ``mask``, from those worlds' generators only."""
+        return self.subset(mask).random((int(np.sum(mask)),) + tuple(size[1:]))
+
+
+def is_streams(rng: object) -> bool:
+    """Whether ``rng`` is a Generator or :class:`Streams` (what the draws accept)."""
+    return isinstance(rng, (np.random.Generator, SharedStream, WorldStreams))
 
 
 def as_streams(rng: object, n_worlds: int) -> Streams:

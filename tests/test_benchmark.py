@@ -81,14 +81,34 @@ def test_episode_seed_replays_the_env_episode():
         np.testing.assert_array_equal([o[0] for o in obs.values()], log.initial_depths)
 
 
-def test_batched_and_one_world_runs_agree():
-    sc = bm.resolve_scenario("paper").with_duration(5.0)
-    a = bm.run_episodes("asmc-bl", sc, 3, seed=1, batch=True)
-    b = bm.run_episodes("asmc-bl", sc, 3, seed=1, batch=False)
+@pytest.mark.parametrize(("scenario", "policy", "duration"), [
+    ("paper", "asmc-bl", 5.0),
+    ("paper_faults", "pid", 20.0),      # delay, loss, outage, current, noise
+    ("paper_uncertain", "smc-bl", 5.0),
+    ("chain5_faults", "asmc-bl", 20.0),  # + Gilbert-Elliott, mismatch, switching
+])
+def test_batched_and_one_world_runs_agree(scenario, policy, duration):
+    """The batched run (K worlds, one generator per world) flies the one-at-a-time
+    episodes: the same initial depths and fault draws, every metric to 1e-9."""
+    sc = bm.resolve_scenario(scenario).with_duration(duration)
+    a = bm.run_episodes(policy, sc, 3, seed=1, batch=True)
+    b = bm.run_episodes(policy, sc, 3, seed=1, batch=False)
+    assert len(a) == len(b) == 3
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x.initial_depths, y.initial_depths)
+        assert x.termination_reason == y.termination_reason and x.steps == y.steps
         np.testing.assert_allclose(x.depth, y.depth, rtol=0, atol=1e-9)
         np.testing.assert_allclose(x.rudder, y.rudder, rtol=0, atol=1e-12)
+        limit = min(v.rudder_limit for v in sc.config.vehicles)
+        ma, mb = bm.episode_metrics(x, limit), bm.episode_metrics(y, limit)
+        assert ma.keys() == mb.keys() and len(ma) > 5
+        for key, va in ma.items():
+            if isinstance(va, float):
+                assert va == pytest.approx(mb[key], rel=0, abs=1e-9), key
+            else:
+                assert va == mb[key], key
+    # the episodes differ from each other (each world really has its own draws)
+    assert not np.allclose(a[0].depth, a[1].depth)
 
 
 def test_scenario_depths_keep_the_paper_depths():

@@ -316,7 +316,7 @@ def test_pickled_env_with_faults_continues_identically():
     for _ in range(30):
         obs, *_ = e.step(policy.act(obs))
     clone = pickle.loads(pickle.dumps(e))
-    assert clone.core.network._rng is clone.np_random  # one stream, also after pickling
+    assert clone.core.network._rng.generator is clone.np_random  # one stream, also after pickling
     for _ in range(30):
         acts = policy.act(obs)
         out1, out2 = e.step(acts), clone.step(acts)

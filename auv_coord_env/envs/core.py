@@ -46,6 +46,7 @@ episode exactly, faults included.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -63,6 +64,7 @@ from ..dynamics.plant import (
     level_flight_state,
 )
 from ..faults.network import Network
+from ..streams import Streams, as_streams, is_streams
 from .config import EnvConfig
 from .fused import FusedStep, resolve_backend
 from .results import NonFiniteActions, StepResult
@@ -74,6 +76,9 @@ from .task import (
     termination_codes,
     write_rewards,
 )
+
+#: What a reset draws from: a generator, one per world, or Streams (None: nothing drawn).
+RandomSource = np.random.Generator | Sequence[np.random.Generator] | Streams | None
 
 __all__ = ["FleetCore"]
 
@@ -249,18 +254,20 @@ class FleetCore:
         return self.steps * self.dt
 
     # ------------------------------------------------------------------ reset
-    def initial_depths(self, rng: np.random.Generator | None, n: int) -> np.ndarray:
-        """Initial depths for ``n`` worlds, shape (n, N) [m]; draws from ``rng`` only."""
+    def initial_depths(self, rng: np.random.Generator | Streams | None, n: int) -> np.ndarray:
+        """Initial depths for ``n`` worlds, shape (n, N) [m]; draws from ``rng`` only
+        (a Generator, or the :class:`~auv_coord_env.streams.Streams` of those worlds)."""
         cfg = self.config
         if cfg.initial_depths is not None:
             return np.broadcast_to(np.asarray(cfg.initial_depths), (n, self.n_vehicles))
-        if not isinstance(rng, np.random.Generator):
+        if not is_streams(rng):
             raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
         assert cfg.initial_depth_range is not None
         lo, hi = cfg.initial_depth_range
-        return rng.uniform(lo, hi, size=(n, self.n_vehicles))
+        return as_streams(rng, n).uniform(lo, hi, (n, self.n_vehicles))
 
-    def reset(self, rng: np.random.Generator | None, mask: np.ndarray | None = None,
+    def reset(self, rng: RandomSource,
+              mask: np.ndarray | None = None,
               depths: np.ndarray | None = None) -> StepResult:
         """Reset the worlds in ``mask`` (all when None) and return the result of all worlds
         (the current observation, a neutral outcome).
@@ -270,6 +277,11 @@ class FleetCore:
         rng
             The env's generator; every random draw comes from it (may be None
             only when the initial depths are fixed or given and no fault is on).
+            Or one generator per world (a sequence of B, or
+            :class:`~auv_coord_env.streams.WorldStreams`): world b's draws, now and at
+            every later step, then come from its own generator only, so the B worlds
+            draw what B one-world cores seeded with those generators draw (the
+            benchmark flies its seeded episodes as one batch this way).
         mask
             Bool array (B,): the worlds to reset (for autoreset).  The other
             worlds keep their state, fault states included.  With faults, the
@@ -284,13 +296,14 @@ class FleetCore:
         self._reset_state(rng, mask, depths)
         return self.snapshot()
 
-    def _reset_state(self, rng: np.random.Generator | None, mask: np.ndarray | None = None,
+    def _reset_state(self, rng: RandomSource, mask: np.ndarray | None = None,
                      depths: np.ndarray | None = None) -> None:
         """``reset`` without building the result."""
         m = np.ones(self.n_worlds, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if m.shape != (self.n_worlds,):
             raise ValueError(f"mask: expected shape ({self.n_worlds},), got {m.shape}")
-        if self._faulty and not isinstance(rng, np.random.Generator):
+        streams = None if rng is None else as_streams(rng, self.n_worlds)
+        if self._faulty and streams is None:
             raise TypeError(
                 "rng: the config has faults, which draw from the env's generator; expected a "
                 f"numpy.random.Generator, got {type(rng).__name__}"
@@ -299,9 +312,11 @@ class FleetCore:
             m = np.ones(self.n_worlds, dtype=bool)  # fault states exist for all worlds or none
         every = bool(m.all())
         n = int(m.sum())
+        # the reset worlds' own draws (a per-world stream: theirs only)
+        sub = None if streams is None else streams.subset(m)
         if n:
             if depths is None:
-                z0 = self.initial_depths(rng, n)
+                z0 = self.initial_depths(sub, n)
             else:
                 z0 = np.asarray(depths, dtype=float)
                 if z0.shape not in ((self.n_vehicles,), (n, self.n_vehicles)) \
@@ -312,8 +327,8 @@ class FleetCore:
                     )
             speed = self._speed0
             if self._mismatch is not None:
-                assert rng is not None and self.true_vehicles is not None
-                drawn = self._draw_plants(rng, n)
+                assert sub is not None and self.true_vehicles is not None
+                drawn = self._draw_plants(sub, n)
                 self.true_vehicles[m] = drawn
                 self.plant = self._plant_with(m, every, drawn)
                 if self.config.initial_speed is None:  # each plant's own cruise speed
@@ -325,12 +340,12 @@ class FleetCore:
             self.message[m] = 0.0
             self.steps[m] = 0
             if self.disturbances is not None:
-                assert rng is not None
-                self.disturbances.reset(rng, (self.n_worlds, self.n_vehicles),
+                assert streams is not None
+                self.disturbances.reset(streams, (self.n_worlds, self.n_vehicles),
                                         None if every else m)
             if self.network is not None:
-                assert rng is not None
-                self.network.reset(rng, None if every else m)
+                assert streams is not None
+                self.network.reset(streams, None if every else m)
         self._initialised = True
         if self._kept_obs and n:
             with np.errstate(over="ignore", invalid="ignore"):
@@ -357,7 +372,7 @@ class FleetCore:
             fields[f.name] = arr
         return PlantCoefficients(shape=old.shape, **fields)
 
-    def _draw_plants(self, rng: np.random.Generator, n: int) -> np.ndarray:
+    def _draw_plants(self, rng: Streams, n: int) -> np.ndarray:
         """True vehicles for ``n`` worlds, object array (n, N), drawn by the model mismatch."""
         assert self._mismatch is not None
         vs = self.vehicles

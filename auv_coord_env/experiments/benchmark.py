@@ -39,11 +39,11 @@ Seeding (common random numbers): episode e of scenario s has the seed
 ``default_rng(seed)`` exactly as ``parallel_env(<scenario>).reset(seed=seed)``
 draws them, and every policy sees the same ones.  In the batched run (default)
 the K episodes fly as the K worlds of one :class:`~auv_coord_env.envs.core.FleetCore`
-and the fault / noise draws of all K come from one generator seeded by
-:func:`batch_seed` ``(S, s)``, the same for every policy (their draws do not
-depend on the actions).  ``batch=False`` runs one world per episode with
-everything drawn from ``default_rng(seed)``, i.e. exactly the env episode.
-Without faults both modes give the same episodes.
+with one generator per world, ``default_rng(seed)`` of its episode
+(:class:`~auv_coord_env.streams.WorldStreams`); ``batch=False`` runs one world per
+episode with everything drawn from ``default_rng(seed)``, i.e. exactly the env
+episode.  Both modes give the same episodes, faults included (the fault draws do
+not depend on the actions: every policy meets the same realisations).
 
 Nothing here imports gymnasium or pettingzoo; torch and stable-baselines3 are
 imported only for a learned policy.
@@ -71,6 +71,7 @@ from ..dynamics.vehicle import Vehicle, get_vehicle
 from ..envs.config import EnvConfig, load_scenario
 from ..envs.core import FleetCore
 from ..files import list_scenarios
+from ..streams import WorldStreams
 from .rollout import Episode, rollout
 
 __all__ = [
@@ -83,7 +84,6 @@ __all__ = [
     "BenchmarkScenario",
     "Episode",
     "Metric",
-    "batch_seed",
     "episode_metrics",
     "episode_seed",
     "format_summary",
@@ -451,12 +451,6 @@ def episode_seed(seed: int, key: str, episode: int) -> int:
                .generate_state(1, dtype=np.uint32)[0])
 
 
-def batch_seed(seed: int, name: str) -> int:
-    """Seed of the fault / noise draws of a batched run of scenario ``name``."""
-    return int(np.random.SeedSequence([seed, _key_hash(name), 2**32 - 1])
-               .generate_state(1, dtype=np.uint32)[0])
-
-
 # ------------------------------------------------------------------ running
 def run_episodes(policy: PolicySpec | str, scenario: BenchmarkScenario | str, episodes: int,
                  seed: int = 0, *, batch: bool = True) -> list[Episode]:
@@ -477,11 +471,10 @@ def run_episodes(policy: PolicySpec | str, scenario: BenchmarkScenario | str, ep
     if batch:
         core = FleetCore(cfg, n_worlds=episodes)
         bound = spec.bind(core, sc)
-        # each episode's draw, as ``env.reset(seed=s)`` makes it
-        depths = np.concatenate([core.initial_depths(np.random.default_rng(s), 1)
-                                 for s in seeds])
-        return rollout(core, bound, np.random.default_rng(batch_seed(seed, sc.name)),
-                       depths=depths, seeds=seeds).episodes()
+        # one generator per world, seeded as the one-world run's: every draw (initial
+        # depths, mismatch, disturbances, network faults) is that episode's own
+        streams = WorldStreams([np.random.default_rng(s) for s in seeds])
+        return rollout(core, bound, streams, seeds=seeds).episodes()
     core = FleetCore(cfg, n_worlds=1)
     bound = spec.bind(core, sc)
     return [rollout(core, bound, np.random.default_rng(s), seeds=[s]).episode(0)

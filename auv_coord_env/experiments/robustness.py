@@ -24,8 +24,8 @@ receiver without any usable input holds its last reference depth.
 
 Every condition of a base scenario uses the base scenario's episode seeds
 (the same initial depths at every level: common random numbers, so the curves
-compare levels, not draws); the fault draws of each condition come from
-:func:`~.benchmark.batch_seed` of the condition's name.  Outputs in DIR:
+compare levels, not draws); each episode's fault draws come from its own
+generator, ``default_rng`` of its episode seed.  Outputs in DIR:
 ``robustness.csv`` (one row per policy, condition and episode; the columns of
 the benchmark's ``results.csv`` plus ``base_scenario``, ``sweep``, ``level``,
 ``condition`` in front and ``depth_iae_ratio`` at the end: the episode's IAE over

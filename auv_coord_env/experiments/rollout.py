@@ -25,6 +25,7 @@ import numpy as np
 from ..dynamics.plant import THETA, Z
 from ..envs.core import FleetCore
 from ..envs.task import TERMINATION_REASONS
+from ..streams import Streams
 
 __all__ = ["Episode", "PerWorld", "Policy", "Rollout", "rollout"]
 
@@ -163,7 +164,8 @@ class Rollout:
         return [self.episode(b) for b in range(self.n_worlds)]
 
 
-def rollout(core: FleetCore, policy: Policy, rng: np.random.Generator | None, *,
+def rollout(core: FleetCore, policy: Policy,
+            rng: np.random.Generator | Sequence[np.random.Generator] | Streams | None, *,
             depths: np.ndarray | None = None, seeds: Sequence[int] | None = None,
             record_state: bool = False,
             extras: Callable[[], Mapping[str, np.ndarray]] | None = None) -> Rollout:
@@ -177,7 +179,7 @@ def rollout(core: FleetCore, policy: Policy, rng: np.random.Generator | None, *,
         Observations (B, N, obs_dim) -> actions (B, N, 1 + M); reset first.
     rng
         The generator of the reset and of every fault draw (None only without faults and
-        with fixed or given initial depths).
+        with fixed or given initial depths), or one per world (as ``FleetCore.reset``).
     depths
         Initial depths (B, N) [m] overriding the config's (e.g. drawn per episode seed).
     seeds

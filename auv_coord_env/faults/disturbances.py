@@ -59,6 +59,7 @@ from ..dynamics.plant import THETA, Z
 from ..dynamics.plant import Q as Q_IDX
 from ..dynamics.plant import X as X_IDX
 from ..dynamics.vehicle import GRAVITY, Vehicle
+from ..streams import Streams, as_streams, is_streams
 
 __all__ = [
     "SEA_WATER_DENSITY",
@@ -473,17 +474,19 @@ class SensorNoise:
     def enabled(self) -> bool:
         return bool(np.any(self.std != 0) or np.any(self.bias != 0) or np.any(self.bias_max != 0))
 
-    def sample_bias(self, rng: np.random.Generator, batch_shape: tuple[int, ...]) -> np.ndarray:
+    def sample_bias(self, rng: np.random.Generator | Streams,
+                    batch_shape: tuple[int, ...]) -> np.ndarray:
         """Per-vehicle bias, shape ``batch_shape + (3,)``: fixed + U(-bias_max, bias_max).
 
         Draws ``prod(batch_shape) * 3`` uniforms only when some ``*_bias_max > 0``.
         """
         out = np.broadcast_to(self.bias, tuple(batch_shape) + (3,)).copy()
         if np.any(self.bias_max != 0):
-            out += self.bias_max * rng.uniform(-1.0, 1.0, size=out.shape)
+            draw = as_streams(rng, out.shape[0] if out.ndim > 1 else 1)
+            out += self.bias_max * draw.uniform(-1.0, 1.0, out.shape)
         return out
 
-    def apply(self, x: np.ndarray, rng: np.random.Generator,
+    def apply(self, x: np.ndarray, rng: np.random.Generator | Streams,
               bias: np.ndarray | None = None) -> np.ndarray:
         """A measured copy of the state ``x`` (shape ``(..., 6)``); ``x`` is not modified.
 
@@ -492,8 +495,11 @@ class SensorNoise:
         """
         meas = np.array(x, dtype=float, copy=True)
         b = self.bias if bias is None else bias
-        err = b + self.std * rng.standard_normal(size=meas.shape[:-1] + (3,)) \
-            if np.any(self.std != 0) else np.broadcast_to(b, meas.shape[:-1] + (3,))
+        size = meas.shape[:-1] + (3,)
+        if np.any(self.std != 0):
+            err = b + self.std * as_streams(rng, size[0]).standard_normal(size)
+        else:
+            err = np.broadcast_to(b, size)
         for j, idx in enumerate(_SENSED):
             meas[..., idx] += err[..., j]
         return meas
@@ -631,10 +637,10 @@ class DisturbanceState:
             raise TypeError(f"config: expected Disturbances, got {type(config).__name__}")
         self.config = config
         self.batch_shape: tuple[int, ...] | None = None
-        self._rng: np.random.Generator | None = None
+        self._rng: Streams | None = None
 
     # ------------------------------------------------------------------ reset
-    def reset(self, rng: np.random.Generator, batch_shape: tuple[int, ...],
+    def reset(self, rng: np.random.Generator | Streams, batch_shape: tuple[int, ...],
               mask: np.ndarray | None = None) -> None:
         """Draw a new episode for all worlds (``mask=None``) or the worlds where ``mask``.
 
@@ -650,7 +656,7 @@ class DisturbanceState:
             others keep their state.  Requires a previous full reset with the
             same ``batch_shape``.
         """
-        if not isinstance(rng, np.random.Generator):
+        if not is_streams(rng):
             raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
         shape = tuple(int(n) for n in batch_shape)
         if len(shape) < 1 or any(n < 1 for n in shape):
@@ -659,7 +665,8 @@ class DisturbanceState:
                 f"got {batch_shape!r}"
             )
         cfg = self.config
-        self._rng = rng
+        streams = as_streams(rng, int(np.prod(shape[:-1])))
+        self._rng = streams
         if mask is None:
             self.batch_shape = shape
             m = np.ones(shape, dtype=bool)
@@ -680,18 +687,23 @@ class DisturbanceState:
         count = int(m.sum())
         if count == 0:
             return
+        # draws with the reset worlds as the leading axis: (worlds, N) in the mask's order
+        worlds = m[..., 0].reshape(-1)
+        nw, n = int(worlds.sum()), shape[-1]
+        sub = streams.subset(worlds)
         if cfg.sensor_noise.enabled:
-            self._bias[m] = cfg.sensor_noise.sample_bias(rng, (count,))
+            self._bias[m] = cfg.sensor_noise.sample_bias(sub, (nw, n)).reshape(count, 3)
         pm = cfg.pitch_moment
         if pm.enabled:
             self._n_const[m] = pm.mean
             if pm.spread > 0:
-                self._n_const[m] += pm.spread * rng.uniform(-1.0, 1.0, size=count)
-            self._n_ou[m] = pm.sigma * rng.standard_normal(count) if pm.sigma > 0 else 0.0
+                self._n_const[m] += pm.spread * sub.uniform(-1.0, 1.0, (nw, n)).reshape(-1)
+            self._n_ou[m] = (pm.sigma * sub.standard_normal((nw, n)).reshape(-1)
+                             if pm.sigma > 0 else 0.0)
         self._last_t[m] = np.nan
         if cfg.waves.enabled:
             wm = m[..., :1]
-            self._phase[wm] = rng.uniform(0.0, 2.0 * np.pi, size=int(wm.sum()))
+            self._phase[wm] = sub.uniform(0.0, 2.0 * np.pi, (nw, 1)).reshape(-1)
         if cfg.actuator_delay.enabled:
             self._buffer[:, m] = 0.0
 

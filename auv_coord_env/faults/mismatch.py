@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..dynamics.vehicle import Vehicle
+from ..streams import Streams, as_streams, is_streams
 from ..validation import check_keys, prefixed
 
 __all__ = [
@@ -184,7 +185,7 @@ class ModelMismatch:
             getattr(self, a) > 0 for a in _ABSOLUTE_FIELDS
         )
 
-    def sample(self, vehicle: Vehicle, rng: np.random.Generator,
+    def sample(self, vehicle: Vehicle, rng: np.random.Generator | Streams,
                shape: tuple[int, ...]) -> np.ndarray:
         """Vehicles drawn around ``vehicle``: an object array of shape ``shape``.
 
@@ -200,7 +201,7 @@ class ModelMismatch:
         """
         if not isinstance(vehicle, Vehicle):
             raise TypeError(f"vehicle: expected a Vehicle, got {type(vehicle).__name__}")
-        if not isinstance(rng, np.random.Generator):
+        if not is_streams(rng):
             raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
         shape = tuple(int(n) for n in shape)
         if any(n < 0 for n in shape):
@@ -213,15 +214,16 @@ class ModelMismatch:
                 f"nominal vehicle (so every drawn vehicle stays bottom-heavy), got {self.z_g:g} m"
             )
         out = np.empty(shape, dtype=object)
+        draw = as_streams(rng, shape[0] if shape else 1)
         values: dict[str, np.ndarray] = {}
         for name, r in self.relative:
             if r > 0:
-                values[name] = getattr(vehicle, name) * (1.0 + r * rng.uniform(-1.0, 1.0, shape))
+                values[name] = getattr(vehicle, name) * (1.0 + r * draw.uniform(-1.0, 1.0, shape))
         for name in sorted(_ABSOLUTE_FIELDS):
             a = getattr(self, name)
             if a > 0:
                 base = values.get(name, np.full(shape, float(getattr(vehicle, name))))
-                values[name] = base + a * rng.uniform(-1.0, 1.0, shape)
+                values[name] = base + a * draw.uniform(-1.0, 1.0, shape)
         for idx in np.ndindex(*shape):
             if not values:
                 out[idx] = vehicle

@@ -133,6 +133,7 @@ from numpy.typing import ArrayLike
 
 from ..comms import Inbox, SlotTable
 from ..graph import CommGraph, validate_adjacency
+from ..streams import Streams, as_streams, is_streams
 from ..validation import check_keys, prefixed
 
 __all__ = ["GilbertElliott", "LinkFaults", "Network", "TopologySchedule"]
@@ -643,7 +644,7 @@ class Network:
             faults.isolation == "hold"
             and (not self._static or math.isfinite(faults.max_age) or not faults.initial_handshake)
         )
-        self._rng: np.random.Generator | None = None
+        self._rng: Streams | None = None
         self._fol: _Channel | None = None
         self._n_fields: int | None = None
         self._alloc_state()
@@ -700,22 +701,25 @@ class Network:
             }
 
     # ------------------------------------------------------------------ reset
-    def reset(self, rng: np.random.Generator, mask: ArrayLike | None = None) -> None:
+    def reset(self, rng: np.random.Generator | Streams, mask: ArrayLike | None = None) -> None:
         """Clear buffers and fault states (of the worlds where ``mask``) and store ``rng``.
 
         Parameters
         ----------
-        rng : numpy.random.Generator
-            The one random stream; all later draws of :meth:`deliver` use it.
+        rng : numpy.random.Generator or Streams
+            The one random stream (or one per world,
+            :class:`~auv_coord_env.streams.WorldStreams`); all later draws of
+            :meth:`deliver` use it.
         mask : array_like of bool, optional
             Shape ``batch_shape``; worlds to reset (default: all).  The others
             keep their buffers and step counters.
         """
-        if not isinstance(rng, np.random.Generator):
+        if not is_streams(rng):
             raise TypeError(
                 f"rng: must be a numpy.random.Generator (np.random.default_rng(seed)), "
                 f"got {type(rng).__name__}"
             )
+        streams = as_streams(rng, self._b)
         if mask is None:
             m = np.ones(self._b, dtype=bool)
         else:
@@ -726,7 +730,7 @@ class Network:
                     f"got dtype {mk.dtype} and shape {mk.shape}"
                 )
             m = mk.reshape(-1)
-        self._rng = rng
+        self._rng = streams
         self._step[m] = 0
         self._markov_up[m] = True
         self._markov_lead_up[m] = True
@@ -734,8 +738,7 @@ class Network:
         self._n_inputs[m] = 0
         ge = self.faults.gilbert_elliott
         if ge is not None:
-            bad = rng.random(self._ge_bad.shape) < ge.stationary_bad
-            self._ge_bad[m] = bad[m]
+            self._ge_bad[m] = streams.random_where(m, self._ge_bad.shape) < ge.stationary_bad
         self._lead.clear(m)
         if self._fol is not None:
             self._fol.clear(m)
@@ -953,7 +956,7 @@ class Network:
         )
 
     # ------------------------------------------------------------ internals
-    def _advance_topology(self, t: ArrayLike, rng: np.random.Generator, first: np.ndarray) -> None:
+    def _advance_topology(self, t: ArrayLike, rng: Streams, first: np.ndarray) -> None:
         if self._static:
             return
         topo = self.topology
@@ -975,7 +978,7 @@ class Network:
         self._link_up = in_graph
         self._lead_up = lead_in
 
-    def _ge_advance(self, rng: np.random.Generator) -> np.ndarray | None:
+    def _ge_advance(self, rng: Streams) -> np.ndarray | None:
         """Advance every link's Gilbert-Elliott state; return each link's loss probability."""
         f = self.faults
         ge = f.gilbert_elliott
@@ -988,7 +991,7 @@ class Network:
 
     def _arrivals(
         self,
-        rng: np.random.Generator,
+        rng: Streams,
         sent: np.ndarray,
         handshake: np.ndarray,
         ge_loss: np.ndarray | None,
@@ -1001,7 +1004,7 @@ class Network:
         if per_link is not None:
             delay += per_link
         if f.delay_jitter_steps:
-            delay += rng.integers(0, f.delay_jitter_steps + 1, size=sent.shape)
+            delay += rng.integers(0, f.delay_jitter_steps + 1, sent.shape)
         if f.lossy:
             p = np.full(sent.shape, f.loss_probability)
             if ge_loss is not None:
@@ -1083,7 +1086,7 @@ def _get(holder: Any, name: str) -> np.ndarray:
 
 
 def _markov_step(
-    rng: np.random.Generator, up: np.ndarray, topo: TopologySchedule, first: np.ndarray
+    rng: Streams, up: np.ndarray, topo: TopologySchedule, first: np.ndarray
 ) -> np.ndarray:
     """One step of the per-edge failure/recovery chain; all up where ``first``."""
     u = rng.random(up.shape)
