@@ -32,10 +32,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
+
+from ..validation import check_keys, prefixed
 
 __all__ = [
     "PAPER_AUV",
@@ -449,3 +453,51 @@ def get_vehicle(spec: str | Vehicle) -> Vehicle:
     if isinstance(spec, str) and spec in VEHICLE_PRESETS:
         return VEHICLE_PRESETS[spec]
     raise ValueError(f"vehicle: unknown preset {spec!r}; allowed: {sorted(VEHICLE_PRESETS)}")
+
+
+_VEHICLE_DICT_KEYS = ("preset", "replace", "scale")
+
+
+def vehicle_from_spec(spec: object) -> str | Vehicle:
+    """A config's ``vehicle`` entry: a preset name (kept as the name), a Vehicle, a mapping
+    of Vehicle fields, or ``{preset, scale: {field: factor}, replace: {field: value}}``.
+
+    Errors name the key (``vehicle.scale: ...``)."""
+    if isinstance(spec, Vehicle):
+        return spec
+    if isinstance(spec, Mapping) and "preset" in spec:
+        # {preset: remus100, scale: {field: factor}, replace: {field: value}}
+        check_keys("vehicle", spec, _VEHICLE_DICT_KEYS)
+        v = get_vehicle(vehicle_from_spec(spec["preset"]))
+        names = [f.name for f in dataclasses.fields(Vehicle)]
+        scale = check_keys("vehicle.scale", spec.get("scale") or {}, names)
+        changes = dict(check_keys("vehicle.replace", spec.get("replace") or {}, names))
+        try:
+            v = v.scaled(**scale) if scale else v
+            if changes:
+                changes.setdefault("name", f"{v.name}+modified")
+                v = v.replace(**changes)
+        except (TypeError, ValueError) as exc:
+            raise prefixed(exc, "vehicle") from None
+        return v
+    if isinstance(spec, Mapping):
+        fields_ = dict(spec)
+        fields_.setdefault("name", "custom")
+        try:
+            return Vehicle(**fields_)
+        except TypeError as exc:
+            raise TypeError(f"vehicle: invalid Vehicle fields ({exc})") from exc
+        except ValueError as exc:
+            raise prefixed(exc, "vehicle") from None
+    if isinstance(spec, str) and spec in VEHICLE_PRESETS:
+        return spec
+    raise ValueError(
+        f"vehicle: unknown preset {spec!r}; allowed: {sorted(VEHICLE_PRESETS)} or a Vehicle"
+    )
+
+
+def vehicle_to_spec(spec: str | Vehicle) -> str | dict[str, Any]:
+    """The plain form of :func:`vehicle_from_spec`'s result (a name or a field dict)."""
+    if isinstance(spec, str):
+        return spec
+    return {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)}

@@ -49,7 +49,13 @@ from typing import Any
 import numpy as np
 
 from ..control.smc import MESSAGE_DIM
-from ..dynamics.vehicle import VEHICLE_PRESETS, Vehicle, get_vehicle
+from ..dynamics.vehicle import (
+    VEHICLE_PRESETS,
+    Vehicle,
+    get_vehicle,
+    vehicle_from_spec,
+    vehicle_to_spec,
+)
 from ..faults.disturbances import Disturbances
 from ..faults.mismatch import ModelMismatch
 from ..faults.network import LinkFaults
@@ -57,7 +63,7 @@ from ..faults.topology import Topology
 from ..files import FORBIDDEN_KEYS, METADATA_KEYS, ScenarioFile, list_scenarios, read_scenario
 from ..graph import CommGraph, adjacency_from_spec, make_graph
 from ..sim.schedule import DepthSchedule
-from ..validation import check_keys, finite, integer, prefixed, real
+from ..validation import finite, integer, real
 from .task import RewardWeights
 
 __all__ = ["ALTERNATIVE_KEYS", "FAULT_KEYS", "PRESETS", "RENDER_MODES", "EnvConfig", "Scenario",
@@ -113,25 +119,6 @@ ALTERNATIVE_KEYS = (
     ("initial_depths", "initial_depth_range"),
     ("episode_steps", "episode_duration"),
 )
-
-
-def _disturbances(spec: object) -> Disturbances:
-    if spec is None:
-        return Disturbances()
-    if isinstance(spec, Disturbances):
-        return spec
-    if not isinstance(spec, Mapping):
-        raise TypeError(f"disturbances: expected a dict of components, got {spec!r}")
-    for name, sub in spec.items():  # one component at a time: errors name it
-        try:
-            Disturbances.from_dict({name: sub})
-        except (TypeError, ValueError) as exc:
-            msg = str(exc)
-            if msg.startswith("disturbances"):
-                raise type(exc)(msg) from None
-            raise prefixed(exc, f"disturbances.{name}" if not msg.startswith(f"{name}:")
-                            else "disturbances") from None
-    return Disturbances.from_dict(spec)
 
 
 @dataclass(frozen=True)
@@ -218,9 +205,9 @@ class EnvConfig:
                 raise ValueError(
                     f"vehicle: a list needs one entry per vehicle ({n}), got {len(specs)}"
                 )
-            setf(self, "vehicle", tuple(_vehicle(s) for s in specs))
+            setf(self, "vehicle", tuple(vehicle_from_spec(s) for s in specs))
         else:
-            setf(self, "vehicle", _vehicle(self.vehicle))
+            setf(self, "vehicle", vehicle_from_spec(self.vehicle))
 
         # numbers
         setf(self, "control_dt", finite("control_dt", self.control_dt, low=0.0, low_open=True,
@@ -308,7 +295,7 @@ class EnvConfig:
         # faults
         setf(self, "link_faults", LinkFaults.from_spec(self.link_faults))
         setf(self, "topology", Topology.from_spec(self.topology, g.adjacency, n))
-        setf(self, "disturbances", _disturbances(self.disturbances))
+        setf(self, "disturbances", Disturbances.from_spec(self.disturbances))
         setf(self, "model_mismatch", ModelMismatch.from_spec(self.model_mismatch))
         needed = self.slots_needed
         if self.n_slots is not None:
@@ -504,8 +491,8 @@ class EnvConfig:
             elif isinstance(v, RewardWeights):
                 v = v.as_dict()
             elif f.name == "vehicle":
-                v = ([_vehicle_to_plain(s) for s in v] if isinstance(v, tuple)
-                     else _vehicle_to_plain(v))
+                v = ([vehicle_to_spec(s) for s in v] if isinstance(v, tuple)
+                     else vehicle_to_spec(v))
             elif isinstance(v, tuple):
                 v = list(v)
             out[f.name] = v
@@ -586,46 +573,3 @@ def load_scenario(spec: str | PathLike) -> Scenario:
     config = EnvConfig.from_kwargs(scenario=sf)
     return Scenario(path=sf.path, name=sf.name, description=sf.description, seed=sf.seed,
                     autopilot_model=sf.autopilot_model, keys=sf.keys, config=config)
-
-
-_VEHICLE_DICT_KEYS = ("preset", "replace", "scale")
-
-
-def _vehicle(spec: object) -> str | Vehicle:
-    if isinstance(spec, Vehicle):
-        return spec
-    if isinstance(spec, Mapping) and "preset" in spec:
-        # {preset: remus100, scale: {field: factor}, replace: {field: value}}
-        check_keys("vehicle", spec, _VEHICLE_DICT_KEYS)
-        v = get_vehicle(_vehicle(spec["preset"]))
-        names = [f.name for f in dataclasses.fields(Vehicle)]
-        scale = check_keys("vehicle.scale", spec.get("scale") or {}, names)
-        changes = dict(check_keys("vehicle.replace", spec.get("replace") or {}, names))
-        try:
-            v = v.scaled(**scale) if scale else v
-            if changes:
-                changes.setdefault("name", f"{v.name}+modified")
-                v = v.replace(**changes)
-        except (TypeError, ValueError) as exc:
-            raise prefixed(exc, "vehicle") from None
-        return v
-    if isinstance(spec, Mapping):
-        fields_ = dict(spec)
-        fields_.setdefault("name", "custom")
-        try:
-            return Vehicle(**fields_)
-        except TypeError as exc:
-            raise TypeError(f"vehicle: invalid Vehicle fields ({exc})") from exc
-        except ValueError as exc:
-            raise prefixed(exc, "vehicle") from None
-    if isinstance(spec, str) and spec in VEHICLE_PRESETS:
-        return spec
-    raise ValueError(
-        f"vehicle: unknown preset {spec!r}; allowed: {sorted(VEHICLE_PRESETS)} or a Vehicle"
-    )
-
-
-def _vehicle_to_plain(spec: str | Vehicle) -> str | dict[str, Any]:
-    if isinstance(spec, str):
-        return spec
-    return {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)}

@@ -60,6 +60,7 @@ from ..dynamics.plant import Q as Q_IDX
 from ..dynamics.plant import X as X_IDX
 from ..dynamics.vehicle import GRAVITY, Vehicle
 from ..streams import Streams, as_streams, is_streams
+from ..validation import prefixed
 
 __all__ = [
     "SEA_WATER_DENSITY",
@@ -576,6 +577,27 @@ class Disturbances:
         """True when :meth:`DisturbanceState.water_velocity` can be non-zero (a current,
         or waves with an orbital velocity)."""
         return self.current.enabled or self.waves.has_orbital_velocity
+
+    @classmethod
+    def from_spec(cls, spec: object) -> Disturbances:
+        """A config's ``disturbances`` entry: None (all off), a Disturbances, or a mapping of
+        components; errors name the component (``disturbances.current: ...``)."""
+        if spec is None:
+            return cls()
+        if isinstance(spec, cls):
+            return spec
+        if not isinstance(spec, Mapping):
+            raise TypeError(f"disturbances: expected a dict of components, got {spec!r}")
+        for name, sub in spec.items():  # one component at a time: errors name it
+            try:
+                cls.from_dict({name: sub})
+            except (TypeError, ValueError) as exc:
+                msg = str(exc)
+                if msg.startswith("disturbances"):
+                    raise type(exc)(msg) from None
+                raise prefixed(exc, f"disturbances.{name}" if not msg.startswith(f"{name}:")
+                                else "disturbances") from None
+        return cls.from_dict(spec)
 
     @classmethod
     def from_dict(cls, spec: Mapping[str, Any] | None) -> Disturbances:
