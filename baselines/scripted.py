@@ -44,6 +44,7 @@ from auv_coord_env.control.smc import (
     DepthLoopGains,
     SlidingModeController,
     SMCGains,
+    paper_adaptation_signal,
 )
 from auv_coord_env.dynamics.vehicle import PitchModel, Vehicle
 from auv_coord_env.envs.task import ObservationLayout
@@ -273,12 +274,15 @@ class ScriptedPolicy:
 
     def _step(self, ctrl: Any, obs: np.ndarray) -> tuple[np.ndarray, ControlTerms]:
         terms = ctrl.compute(self.layout.own_measurements(obs), self._inbox(obs), self.dt)
-        action = np.zeros(obs.shape[:-1] + (self.action_dim,))
+        return self._action(ctrl, terms, obs.shape[:-1]), terms
+
+    def _action(self, ctrl: Any, terms: ControlTerms, shape: tuple[int, ...]) -> np.ndarray:
+        action = np.zeros(shape + (self.action_dim,))
         action[..., 0] = np.clip(terms.rudder / self.rudder_limit, -1.0, 1.0)
         m = min(self.layout.message_dim, MESSAGE_DIM)
         if m:
             action[..., 1:1 + m] = ctrl.message()[..., :m]
-        return action, terms
+        return action
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(layout={self.layout}, dt={self.dt}, "
@@ -333,26 +337,62 @@ class SMCPolicy(ScriptedPolicy):
 class ASMCPolicy(SMCPolicy):
     """The paper's adaptive SMC, eqs. (64)-(65), as a policy.
 
-    ``adaptation.adaptation_signal`` must be local: ``"xi"`` (default; ``(L^{-1} S)_i``,
-    which vehicle i computes from its own data) or ``"surface"``.  ``"centralised"``
-    (the proof's ``(L^{-T} S)_i``) needs every vehicle's surface and raises ``ValueError``.
+    ``adaptation.adaptation_signal``: ``"xi"`` (default; ``(L^{-1} S)_i``, which vehicle i
+    computes from its own data) or ``"surface"`` are local.  ``"centralised"`` (the
+    proof's ``(L^{-T} S)_i``, :func:`~auv_coord_env.control.smc.paper_adaptation_signal`)
+    needs every vehicle's surface: pass ``follower_laplacian`` (the graph's
+    ``normalized_laplacian[1:, 1:]``, (N, N)); the policy then acts only through the
+    batched call, on whole fleets (B, N, obs_dim), and reads every agent's observation
+    of a world: a centralised reference (the reproduction's variant), not a policy a
+    vehicle could run.
     """
 
     def __init__(
         self, *, model: PitchModel | Vehicle, layout: ObservationLayout, dt: float,
         rudder_limit: float, depth: DepthLoopGains = _DEPTH,
         smc: SMCGains = _SMC, adaptation: AdaptationGains = _ADAPTATION,
+        follower_laplacian: np.ndarray | None = None,
     ) -> None:
         super().__init__(model=model, layout=layout, dt=dt, rudder_limit=rudder_limit,
                          depth=depth, smc=smc)
         _check_type("adaptation", adaptation, AdaptationGains)
-        if adaptation.adaptation_signal == "centralised":
+        central = adaptation.adaptation_signal == "centralised"
+        if central and follower_laplacian is None:
             raise ValueError(
                 "adaptation.adaptation_signal: 'centralised' solves (L^-T S)_i over the "
-                "whole fleet and cannot be computed from one agent's observation; use 'xi' "
-                "(L^-1 S, computed locally) or 'surface'"
+                "whole fleet and cannot be computed from one agent's observation; pass "
+                "follower_laplacian= (graph.normalized_laplacian[1:, 1:]) for the centralised "
+                "reference, or use 'xi' (L^-1 S, computed locally) or 'surface'"
             )
+        if follower_laplacian is not None:
+            lf = np.asarray(follower_laplacian, dtype=float)
+            if not central:
+                raise ValueError("follower_laplacian: only used with "
+                                 "adaptation_signal='centralised'")
+            if lf.ndim != 2 or lf.shape[0] != lf.shape[1] or not np.isfinite(lf).all():
+                raise ValueError(f"follower_laplacian: expected a finite (N, N) matrix, got "
+                                 f"shape {lf.shape}")
+            follower_laplacian = lf
         self.adaptation = adaptation
+        self.follower_laplacian = follower_laplacian
+
+    def act_one(self, agent: str, observation: np.ndarray) -> np.ndarray:
+        if self.follower_laplacian is not None:
+            raise ValueError("adaptation_signal='centralised' needs every vehicle's surface: "
+                             "call the policy on whole fleets, policy(obs) with obs (B, N, ...)")
+        return super().act_one(agent, observation)
+
+    def _step(self, ctrl: Any, obs: np.ndarray) -> tuple[np.ndarray, ControlTerms]:
+        lf = self.follower_laplacian
+        if lf is None:
+            return super()._step(ctrl, obs)
+        if obs.shape[-2] != lf.shape[0]:
+            raise ValueError(f"observations: {obs.shape[-2]} agents per world, but "
+                             f"follower_laplacian is for {lf.shape[0]}")
+        own, inbox = self.layout.own_measurements(obs), self._inbox(obs)
+        sigma = paper_adaptation_signal(ctrl.loop_terms(own, inbox)["s"], lf)
+        terms = ctrl.compute(own, inbox, self.dt, sigma=sigma)
+        return self._action(ctrl, terms, obs.shape[:-1]), terms
 
     def _new_controller(self) -> AdaptiveSlidingModeController:
         return AdaptiveSlidingModeController(

@@ -263,6 +263,27 @@ def test_centralised_adaptation_is_refused():
         ASMCPolicy.from_env(e, adaptation=AdaptationGains(adaptation_signal=signal))
 
 
+def test_centralised_reference_needs_the_whole_fleet():
+    """With the graph's follower Laplacian the centralised variant acts on whole fleets
+    (the reproduction's reference) and refuses one agent's observation."""
+    e = _paper_env()
+    central = AdaptationGains(adaptation_signal="centralised")
+    lf = e.unwrapped.config.comm_graph.normalized_laplacian[1:, 1:]
+    pol = ASMCPolicy.from_env(e, adaptation=central, follower_laplacian=lf)
+    obs, _ = e.reset(seed=0)
+    with pytest.raises(ValueError, match="whole fleets"):
+        pol.act_one("auv_1", obs["auv_1"])
+    batch = np.stack([obs[a] for a in e.agents])[None]
+    assert pol(batch).shape == (1, 3, 1 + e.unwrapped.layout.message_dim)
+    with pytest.raises(ValueError, match="follower_laplacian"):
+        ASMCPolicy.from_env(e, adaptation=central, follower_laplacian=np.ones((2, 3)))
+    with pytest.raises(ValueError, match="follower_laplacian: only used"):
+        ASMCPolicy.from_env(e, follower_laplacian=lf)
+    with pytest.raises(ValueError, match="agents per world"):
+        pol.reset()
+        pol(batch[:, :2])
+
+
 def test_smc_needs_the_message_channel_only_with_neighbours():
     with pytest.raises(ValueError, match="message_dim"):
         SMCPolicy.from_env(parallel_env(message_dim=0))

@@ -317,3 +317,16 @@ def test_scripted_policy_flies_the_same_with_padded_slots():
             res = core.step(pol(res.obs))
         trajs.append(core.x.copy())
     np.testing.assert_allclose(trajs[0], trajs[1], rtol=0, atol=1e-12)
+
+
+def test_initial_pitch_is_applied_and_validated():
+    core = FleetCore(EnvConfig(initial_pitch=0.05), n_worlds=2)
+    core.reset(None)
+    np.testing.assert_array_equal(core.x[..., 5], 0.05)  # theta
+    np.testing.assert_array_equal(core.x[..., 2], 0.0)   # q
+    with pytest.raises(ValueError, match=r"initial_pitch: must be inside \(-max_pitch"):
+        EnvConfig(initial_pitch=0.5, max_pitch=0.4)
+    with pytest.raises(ValueError, match="initial_pitch"):
+        EnvConfig(initial_pitch=float("nan"))
+    with pytest.raises(TypeError, match="initial_pitch"):
+        EnvConfig(initial_pitch="level")

@@ -121,24 +121,30 @@ def test_distributed_surface_adaptation_removes_the_steady_state_error():
     assert np.all(np.abs(runs["asmc"].rudder) <= PAPER_AUV.rudder_limit + 1e-12)
 
 
-def test_batched_runs_equal_single_runs():
-    """simulate_many flies each controller in its own world: the same as flying it alone
-    (the reproduction batches its variants this way)."""
-    from auv_coord_env.dynamics.plant import coefficients
-    from auv_coord_env.sim.closed_loop import simulate, simulate_many
+def test_reproduction_on_the_env_path_equals_the_controllers_alone():
+    """run_paper flies the scripted policies through the env (rollout, one world each);
+    the controllers run without the env (sim.closed_loop, the reference runner) give
+    the same runs, the centralised variant and a non-zero initial pitch included."""
+    from auv_coord_env.dynamics.plant import X, coefficients
+    from auv_coord_env.sim.closed_loop import simulate
     from auv_coord_env.sim.schedule import DepthSchedule
 
-    setup = dataclasses.replace(PaperSetup(), duration=10.0)
+    setup = dataclasses.replace(PaperSetup(), duration=10.0, initial_pitch=math.radians(5.0))
+    runs = run_paper(setup)
+    assert len(runs) == 5
     plant = coefficients(setup.plant)
-    kw = {"dt": setup.dt, "substeps": setup.substeps, "n_steps": setup.n_steps}
     sched = DepthSchedule.constant(setup.desired_depth)
-    batched = simulate_many(setup.controllers(), setup.graph, plant, setup.initial_state(),
-                            sched, **kw)
-    assert len(batched) == 5
     for name, ctrl in setup.controllers().items():
-        alone = simulate(ctrl, setup.graph, plant, setup.initial_state(), sched, **kw)
-        for field in ("x", "rudder", "command", "surface", "theta_d", "theta_f"):
-            np.testing.assert_allclose(getattr(batched[name], field), getattr(alone, field),
+        alone = simulate(ctrl, setup.graph, plant, setup.initial_state(), sched,
+                         dt=setup.dt, substeps=setup.substeps, n_steps=setup.n_steps)
+        # the env spaces the vehicles along track (x = -(i-1) 20 m); nothing depends on x
+        np.testing.assert_allclose(np.delete(runs[name].x, X, axis=-1),
+                                   np.delete(alone.x, X, axis=-1), rtol=0, atol=1e-12)
+        for field in ("rudder", "command", "surface", "theta_d", "theta_f",
+                      "depth_error", "pitch_error"):
+            np.testing.assert_allclose(getattr(runs[name], field), getattr(alone, field),
                                        rtol=0, atol=1e-12, err_msg=f"{name}.{field}")
-    # the variants really differ (the batch did not fly one controller everywhere)
-    assert not np.allclose(batched["smc"].rudder, batched["smc_boundary_layer"].rudder)
+    # the variants really differ (each world flew its own controller)
+    assert not np.allclose(runs["smc"].rudder, runs["smc_boundary_layer"].rudder)
+    assert not np.allclose(runs["asmc_boundary_layer"].x,
+                           runs["asmc_boundary_layer_centralised"].x)

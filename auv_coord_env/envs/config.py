@@ -138,6 +138,7 @@ class EnvConfig:
     initial_depths: tuple[float, ...] | None = _PAPER["initial_depths"]  # [m], one per vehicle
     initial_depth_range: tuple[float, float] | None = None  # [m], [low, high) drawn per reset
     initial_speed: float | None = None  # [m/s] surge at reset; None: each vehicle's cruise speed
+    initial_pitch: float = 0.0  # [rad] every vehicle's pitch at reset (w = q = 0)
     along_track_spacing: float = 20.0  # [m]; vehicle i starts at x = -(i-1) * spacing
     desired_depth: DepthSchedule = _PAPER["desired_depth"]  # [m] or [[t, z], ...] as given
     control_dt: float = _PAPER["control_dt"]  # [s] one env step
@@ -227,6 +228,13 @@ class EnvConfig:
         if self.initial_speed is not None:
             setf(self, "initial_speed", finite("initial_speed", self.initial_speed, low=0.0,
                                                 low_open=True, unit="m/s"))
+        setf(self, "initial_pitch", finite("initial_pitch", self.initial_pitch,
+                                           low=-math.pi / 2, high=math.pi / 2, unit="rad"))
+        if abs(self.initial_pitch) >= self.max_pitch:
+            raise ValueError(
+                f"initial_pitch: must be inside (-max_pitch, max_pitch) = +/-{self.max_pitch:g} "
+                f"rad (else the episode ends at once), got {self.initial_pitch!r}"
+            )
         setf(self, "message_dim", integer("message_dim", self.message_dim, low=0))
         setf(self, "reward_weights", RewardWeights.from_spec(self.reward_weights))
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:

@@ -335,6 +335,7 @@ class FleetCore:
                     speed = np.vectorize(lambda v: v.cruise_speed, otypes=[float])(drawn)
             x0 = level_flight_state((n, self.n_vehicles), speed, z0)
             x0[..., X] = self._x0_along
+            x0[..., THETA] = self.config.initial_pitch
             self.x[m] = x0
             self.rudder[m] = 0.0
             self.message[m] = 0.0

@@ -30,6 +30,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,15 +42,18 @@ from ..control.smc import (
     SlidingModeController,
     SMCGains,
 )
-from ..dynamics.plant import THETA, coefficients, level_flight_state
+from ..dynamics.plant import THETA, level_flight_state
 from ..dynamics.vehicle import PAPER_AUV, Vehicle
+from ..envs.config import EnvConfig
+from ..envs.core import FleetCore
 from ..graph import CommGraph, figure1
-from ..sim.closed_loop import Trajectory, simulate_many
-from ..sim.schedule import DepthSchedule
+from ..sim.closed_loop import Trajectory
+from .rollout import PerWorld, rollout
 
 __all__ = [
     "MODEL_UNCERTAINTY",
     "PaperSetup",
+    "paper_config",
     "reaching_time",
     "reproduce",
     "run_initial_pitch",
@@ -136,18 +140,72 @@ class PaperSetup:
         return x
 
 
+def paper_config(setup: PaperSetup) -> EnvConfig:
+    """The environment of ``setup``: its graph, true plant, initial state, desired depth,
+    control step and duration (ideal links, no faults)."""
+    return EnvConfig.from_kwargs(
+        n_vehicles=setup.graph.n_vehicles, graph=setup.graph, vehicle=setup.plant,
+        initial_depths=list(setup.initial_depths), initial_pitch=setup.initial_pitch,
+        desired_depth=setup.desired_depth, control_dt=setup.dt, substeps=setup.substeps,
+        episode_duration=setup.duration,
+    )
+
+
+def setup_policies(setup: PaperSetup, core: FleetCore, variants: bool = True
+                   ) -> dict[str, Any]:
+    """The controllers of :meth:`PaperSetup.controllers` as the scripted policies of the
+    environment (``baselines``), with the setup's gains and the nominal model."""
+    from baselines.scripted import ASMCPolicy, SMCPolicy  # top level: imported when run
+
+    kw: dict[str, Any] = {"model": setup.nominal, "layout": core.layout, "dt": setup.dt,
+          "rudder_limit": float(np.min(core.rudder_limit)), "depth": setup.depth}
+    out: dict[str, Any] = {}  # name -> baselines.scripted.ScriptedPolicy
+    for name, ctrl in setup.controllers(variants).items():
+        if isinstance(ctrl, AdaptiveSlidingModeController):
+            central = ctrl.adaptation.adaptation_signal == "centralised"
+            out[name] = ASMCPolicy(
+                **kw, smc=ctrl.smc, adaptation=ctrl.adaptation,
+                follower_laplacian=setup.graph.normalized_laplacian[1:, 1:] if central else None,
+            )
+        else:
+            out[name] = SMCPolicy(**kw, smc=ctrl.smc)
+    return out
+
+
+#: The controller signals the figures show, from each policy's ``last_batch_terms``.
+_SIGNALS = ("depth_error", "pitch_error", "surface", "theta_d", "theta_f")
+
+
 def run_paper(setup: PaperSetup | None = None, *, variants: bool = True
               ) -> dict[str, Trajectory]:
     """Run every controller of the setup on the same plant; trajectories by name.
 
-    The runs are the worlds of one batch (one compiled plant call per step)."""
+    The controllers fly as the scripted policies of the environment, each in one world
+    of one batched :class:`~auv_coord_env.envs.core.FleetCore` (the rollout path of the
+    benchmark: :func:`~.rollout.rollout` with a :class:`~.rollout.PerWorld`)."""
     setup = setup or PaperSetup()
-    plant = coefficients(setup.plant)
-    schedule = DepthSchedule.constant(setup.desired_depth)
-    return simulate_many(
-        setup.controllers(variants), setup.graph, plant, setup.initial_state(), schedule,
-        dt=setup.dt, substeps=setup.substeps, n_steps=setup.n_steps,
-    )
+    probe = FleetCore(paper_config(setup), n_worlds=1)
+    policies = setup_policies(setup, probe, variants)
+    core = FleetCore(paper_config(setup), n_worlds=len(policies))
+    fleet = PerWorld(list(policies.values()))
+
+    def signals() -> dict[str, np.ndarray]:
+        terms = [p.last_batch_terms for p in policies.values()]
+        return {k: np.concatenate([np.asarray(getattr(t, k)) for t in terms])
+                for k in _SIGNALS}
+
+    ro = rollout(core, fleet, None, record_state=True, extras=signals)
+    out = {}
+    for b, name in enumerate(policies):
+        ep = ro.episode(b)
+        if ep.termination_reason is not None:
+            raise RuntimeError(f"{name}: the run ended at step {ep.steps} "
+                               f"({ep.termination_reason}); the reproduction needs all of it")
+        assert ep.x is not None
+        out[name] = Trajectory(t=ep.t, x=ep.x, rudder=ep.rudder, command=ep.command,
+                               desired_depth=ep.desired_depth,
+                               **{k: ep.extras[k] for k in _SIGNALS})
+    return out
 
 
 #: The initial pitch of the reaching-phase runs [rad] and their duration [s].

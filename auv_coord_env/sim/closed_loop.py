@@ -1,8 +1,12 @@
 """Closed-loop simulation of a fleet under a scripted controller (pure numpy).
 
-This is the core runner behind ``auv-coord reproduce`` and ``simulate``: the
-same plant step, the same inbox delivery and the same controllers that the
-environments use, with every signal logged for figures and metrics.
+The controllers alone, without the environment: the same plant step, the same
+ideal inbox delivery and the same controllers that the environments use, with
+every signal logged.  It is the test oracle of the env path: ``auv-coord
+reproduce`` and ``simulate`` fly the scripted policies through the environment
+(:func:`auv_coord_env.experiments.rollout.rollout`), and the tests check that
+they give these runs (to 1e-12).  :class:`Trajectory` is the reproduction's
+record of a run.
 """
 
 from __future__ import annotations
