@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import operator
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Literal, NamedTuple
@@ -321,6 +321,7 @@ def validate_adjacency(adjacency: ArrayLike) -> np.ndarray:
     """
     if np.iscomplexobj(adjacency):
         raise ValueError("adjacency: entries must be real, finite and >= 0, got complex values")
+    _check_numeric_entries(adjacency)
     try:
         adj = np.array(adjacency, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:
@@ -350,7 +351,51 @@ def validate_adjacency(adjacency: ArrayLike) -> np.ndarray:
             f"adjacency: row 0 must be all zero (the virtual leader v0 receives from nobody), "
             f"non-zero in columns {row0.tolist()}"
         )
+    # delta_ii = sum_j a*_ij must be finite, or a*_ij / delta_ii is 0 for every j
+    # and the vehicle silently hears nobody (1e308 + 1e308 overflows)
+    with np.errstate(over="ignore"):
+        rows = adj.sum(axis=1)
+    bad_rows = np.flatnonzero(~np.isfinite(rows))
+    if bad_rows.size:
+        raise ValueError(
+            f"adjacency: the row sums (in-degrees) of rows {bad_rows.tolist()} overflow to "
+            f"inf; use weights of a smaller magnitude (each row is normalised by its sum)"
+        )
     return _readonly(adj)
+
+
+def _check_numeric_entries(adjacency: ArrayLike) -> None:
+    """``ValueError`` unless every entry is a real number (bool, int or float).
+
+    ``np.array(..., dtype=float64)`` would parse the string ``"1"`` as 1.0: a graph given
+    as text must fail, not be read silently.
+    """
+    if isinstance(adjacency, np.ndarray):
+        kind = adjacency.dtype.kind
+        if kind in "biuf":
+            return
+        if kind != "O":
+            raise ValueError(
+                f"adjacency: entries must be real numbers, got an array of dtype "
+                f"{adjacency.dtype}")
+        items: Iterable[object] = adjacency.ravel().tolist()
+    else:
+        items = _flatten(adjacency)
+    for v in items:
+        if isinstance(v, (str, bytes)) or not isinstance(v, (int, float, np.integer,
+                                                              np.floating, np.bool_)):
+            raise ValueError(f"adjacency: entries must be real numbers, got {v!r}")
+
+
+def _flatten(value: object) -> Iterator[object]:
+    """The leaves of nested lists/tuples/arrays (a scalar is its own leaf)."""
+    if isinstance(value, np.ndarray):
+        yield from value.ravel().tolist()
+    elif isinstance(value, (list, tuple)):
+        for v in value:
+            yield from _flatten(v)
+    else:
+        yield value
 
 
 def _check_reachable(adj: np.ndarray) -> None:

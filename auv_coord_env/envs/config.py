@@ -60,11 +60,23 @@ from ..sim.schedule import DepthSchedule
 from ..validation import check_keys, finite, integer, prefixed, real
 from .task import RewardWeights
 
-__all__ = ["ALTERNATIVE_KEYS", "FAULT_KEYS", "PRESETS", "RENDER_MODES", "EnvConfig", "Scenario",
+__all__ = ["ALTERNATIVE_KEYS", "FAULT_KEYS", "MAX_EPISODE_STEPS", "MAX_MESSAGE_DIM", "MAX_SLOTS",
+           "MAX_SUBSTEPS", "MAX_VEHICLES", "PRESETS", "RENDER_MODES", "EnvConfig", "Scenario",
            "load_scenario"]
 
 #: The config keys of the fault models (all off by default).
 FAULT_KEYS = ("link_faults", "topology", "disturbances", "model_mismatch")
+
+#: Upper bounds of the sizes the config sets (the arrays they size are allocated up
+#: front: the (2, E + 1) depth schedule, the dense (N+1, N+1) graph, the (B, N, obs_dim)
+#: observations).  Far above any use, they turn an absurd value (``control_dt=1e-300``
+#: with a 50 s episode, ``episode_steps=10**13``) into an error naming the key instead
+#: of a MemoryError or a "maximum dimension" error from inside numpy.
+MAX_EPISODE_STEPS = 10**7  # control steps per episode (the schedule holds 16 B per step)
+MAX_VEHICLES = 10_000  # N (the graph is a dense (N+1)^2 matrix, inverted once)
+MAX_SUBSTEPS = 10_000  # RK4 steps per control step
+MAX_MESSAGE_DIM = 4096  # M floats per vehicle per step
+MAX_SLOTS = MAX_VEHICLES  # K in-neighbour slots
 
 #: Render modes every shell accepts (``None``: no rendering).
 RENDER_MODES = ("rgb_array", "human")
@@ -182,7 +194,7 @@ class EnvConfig:
         setf = object.__setattr__  # frozen: store the normalised values once
         if self.preset not in PRESETS:
             raise ValueError(f"preset: unknown preset {self.preset!r}; allowed: {sorted(PRESETS)}")
-        n = integer("n_vehicles", self.n_vehicles, low=1)
+        n = integer("n_vehicles", self.n_vehicles, low=1, high=MAX_VEHICLES)
         setf(self, "n_vehicles", n)
 
         # graph: a name stays a name (readable to_dict); an array or a graph dict
@@ -196,7 +208,7 @@ class EnvConfig:
                 raise ValueError(f"graph: {exc}") from None
         elif not isinstance(self.graph, (str, CommGraph)):
             try:
-                setf(self, "graph", CommGraph(np.asarray(self.graph, dtype=float)))
+                setf(self, "graph", CommGraph(self.graph))  # it checks the entries
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"graph: invalid adjacency matrix ({exc})") from exc
         if self.graph_seed is not None:
@@ -225,7 +237,7 @@ class EnvConfig:
         # numbers
         setf(self, "control_dt", finite("control_dt", self.control_dt, low=0.0, low_open=True,
                                          unit="s"))
-        setf(self, "substeps", integer("substeps", self.substeps, low=1))
+        setf(self, "substeps", integer("substeps", self.substeps, low=1, high=MAX_SUBSTEPS))
         setf(self, "max_depth", finite("max_depth", self.max_depth, low=0.0, low_open=True,
                                         unit="m"))
         setf(self, "max_pitch", finite("max_pitch", self.max_pitch, low=0.0, low_open=True,
@@ -240,7 +252,8 @@ class EnvConfig:
         if self.initial_speed is not None:
             setf(self, "initial_speed", finite("initial_speed", self.initial_speed, low=0.0,
                                                 low_open=True, unit="m/s"))
-        setf(self, "message_dim", integer("message_dim", self.message_dim, low=0))
+        setf(self, "message_dim", integer("message_dim", self.message_dim, low=0,
+                                          high=MAX_MESSAGE_DIM))
         setf(self, "reward_weights", RewardWeights.from_spec(self.reward_weights))
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(
@@ -295,14 +308,22 @@ class EnvConfig:
                 f"episode_steps={steps!r}, episode_duration={dur!r}"
             )
         if steps is not None:
-            setf(self, "episode_steps", integer("episode_steps", steps, low=1))
+            setf(self, "episode_steps", integer("episode_steps", steps, low=1,
+                                                high=MAX_EPISODE_STEPS))
         else:
             d = finite("episode_duration", dur, low=0.0, low_open=True, unit="s")
-            if round(d / self.control_dt) < 1:
+            ratio = d / self.control_dt  # may overflow to inf (control_dt=1e-300)
+            if ratio < 0.5:  # round(ratio) < 1
                 raise ValueError(
                     f"episode_duration: must last at least one control step "
                     f"({self.control_dt:g} s), got {dur!r}"
                 )
+            if not ratio < MAX_EPISODE_STEPS + 0.5:
+                raise ValueError(
+                    f"episode_duration / control_dt: the episode would last {ratio:.3g} "
+                    f"control steps (episode_duration={d:g} s, control_dt="
+                    f"{self.control_dt:g} s), more than the {MAX_EPISODE_STEPS:.0e} allowed; "
+                    f"use a larger control_dt or a shorter episode_duration")
             setf(self, "episode_duration", d)
 
         # faults
@@ -312,7 +333,7 @@ class EnvConfig:
         setf(self, "model_mismatch", ModelMismatch.from_spec(self.model_mismatch))
         needed = self.slots_needed
         if self.n_slots is not None:
-            setf(self, "n_slots", integer("n_slots", self.n_slots, low=0))
+            setf(self, "n_slots", integer("n_slots", self.n_slots, low=0, high=MAX_SLOTS))
             if self.n_slots < needed:
                 raise ValueError(
                     f"n_slots: the graph (with its topology schedule) has a vehicle that hears "

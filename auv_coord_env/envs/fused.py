@@ -503,9 +503,12 @@ if NUMBA_AVAILABLE:
             v = table[T.ROW_PITCH_ERROR, b, j] / ps
             cp = _cost(v * v)
             v = ro[i0 + j] / vehicle[2, j]
+            v = v * v
+            if not v <= 1.0:  # np.fmin(v, 1): a NaN rudder costs 1 (write_rewards)
+                v = 1.0
             td = wd * cz + 0.0
             tp = wp * cp + 0.0
-            te = we * (v * v) + 0.0
+            te = we * v + 0.0
             table[T.ROW_TERM_DEPTH, b, j] = td
             table[T.ROW_TERM_PITCH, b, j] = tp
             table[T.ROW_TERM_EFFORT, b, j] = te

@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 
+from .actions import array_action
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import agent_infos, fleet_info
@@ -83,15 +84,7 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
         return self._obs(snap), self._info(snap)
 
     def step(self, action):
-        shape = self.action_space.shape
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action: not numeric ({exc})") from None
-        if a.shape != shape:
-            raise ValueError(f"action: expected shape {shape}, got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action: must be finite, got {a!r}")
+        a = array_action("action", action, self.action_space.shape, check_finite=True)
         res = self.core.step(a.reshape(1, self.core.n_vehicles, 1))
         if self.render_mode == "human":
             self.render()

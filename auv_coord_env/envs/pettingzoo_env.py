@@ -1,8 +1,8 @@
 """PettingZoo environment: one agent per vehicle, decentralised observations.
 
 ``parallel_env(**config)`` gives the :class:`AUVCoordParallelEnv`;
-``env(**config)`` the AEC version (``pettingzoo.utils.parallel_to_aec``, which
-also applies the ``OrderEnforcingWrapper``).
+``env(**config)`` the AEC version (PettingZoo's ``parallel_to_aec`` wrapper, checking
+each action as it is buffered, under the ``OrderEnforcingWrapper``).
 """
 
 from __future__ import annotations
@@ -11,9 +11,11 @@ from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
-from pettingzoo import ParallelEnv
-from pettingzoo.utils import parallel_to_aec
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from .actions import agent_action, agent_actions
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import agent_infos
@@ -193,15 +195,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
             raise RuntimeError("step() called after the episode ended (or before reset()): "
                                "call reset()")
         names = self.possible_agents
-        # Fast path: one conversion of all actions; anything unusual (a missing or
-        # unknown agent, a wrong shape, a non-numeric value) goes to the checks below,
-        # which name the agent.
-        try:
-            buf = np.array([[actions[a] for a in names]], dtype=np.float64)  # (1, N, 1 + M)
-        except (KeyError, TypeError, ValueError):
-            buf = None
-        if buf is None or buf.shape != self._world_act_shape or len(actions) != len(names):
-            buf = self._checked_actions(actions)[None]
+        buf = agent_actions(actions, names, self._act_shape[0])[None]  # (1, N, 1 + M)
         try:  # the core checks finiteness (free on its compiled path) before any change
             res = self.core.step(buf, check_finite=True)
         except NonFiniteActions as exc:
@@ -220,27 +214,6 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
             self.render()
         return observations, rewards, terminations, truncations, infos
 
-    def _checked_actions(self, actions: dict[str, Any]) -> np.ndarray:
-        """The actions as an (N, 1 + M) array, or ValueError naming the agent."""
-        names = self.possible_agents
-        buf = np.empty(self._full_act_shape)
-        for i, agent in enumerate(names):
-            if agent not in actions:
-                raise ValueError(f"actions: missing the action of agent {agent!r}")
-            try:
-                a = np.asarray(actions[agent], dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"action of agent {agent!r}: not numeric ({exc})") from None
-            if a.shape != self._act_shape:
-                raise ValueError(
-                    f"action of agent {agent!r}: expected shape {self._act_shape}, got {a.shape}"
-                )
-            buf[i] = a
-        if len(actions) != len(names):
-            unknown = sorted(set(actions) - set(names), key=str)
-            raise ValueError(f"actions: unknown agent(s) {unknown}; agents: {names}")
-        return buf
-
     def state(self) -> np.ndarray:
         """Global state, shape ``state_space.shape``: x (N*6), rudder (N), message (N*M), z_d,
         dz_d/dt, t."""
@@ -252,6 +225,28 @@ def parallel_env(**config: Any) -> AUVCoordParallelEnv:
     return AUVCoordParallelEnv(**config)
 
 
-def env(**config: Any):
-    """The AEC env (``parallel_to_aec``, which adds the ``OrderEnforcingWrapper``)."""
-    return parallel_to_aec(AUVCoordParallelEnv(**config))
+class _CheckedAEC(parallel_to_aec_wrapper):
+    """PettingZoo's ``parallel_to_aec_wrapper`` that checks each action as it is buffered.
+
+    The plain wrapper stores every agent's action and hands them all to the parallel
+    env with the last agent's; a bad one was only found then and stayed in the buffer,
+    so every later ``step`` raised until ``reset``.  Here a bad action raises at once,
+    naming its agent, and is never buffered: the same agent may then act again.
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            action = agent_action(agent, action, self.env.action_space(agent).shape,
+                                  check_finite=True)
+        try:
+            super().step(action)
+        except Exception:
+            self._actions.pop(agent, None)  # nothing of a failed step is kept
+            raise
+
+
+def env(**config: Any) -> AECEnv:
+    """The AEC env: the parallel env under a checking ``parallel_to_aec`` wrapper and the
+    ``OrderEnforcingWrapper`` (what ``pettingzoo.utils.parallel_to_aec`` builds)."""
+    return OrderEnforcingWrapper(_CheckedAEC(AUVCoordParallelEnv(**config)))

@@ -215,7 +215,9 @@ def write_rewards(table: np.ndarray, params: TaskParams, rudder_ratio: np.ndarra
     # + 0.0: no -0.0 in a reward
     table[ROW_TERM_DEPTH] = -w.depth * saturating_cost(yz) + 0.0
     table[ROW_TERM_PITCH] = -w.pitch * saturating_cost(yp) + 0.0
-    table[ROW_TERM_EFFORT] = -w.effort * np.square(rudder_ratio) + 0.0
+    # |ratio| <= 1 after the actuator; the cap only turns the NaN of a diverged world
+    # (a NaN action on the public core) into the largest cost, as saturating_cost does
+    table[ROW_TERM_EFFORT] = -w.effort * np.fmin(np.square(rudder_ratio), 1.0) + 0.0
     table[ROW_TERM_TERMINATION] = (-w.termination * terminated + 0.0)[:, None]
     ind = table[ROW_INDIVIDUAL]
     np.add(table[ROW_TERM_DEPTH], table[ROW_TERM_PITCH], out=ind)

@@ -30,6 +30,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .actions import array_action
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import fleet_info
@@ -132,12 +133,7 @@ class FleetVectorEnv(VectorEnv):
 
     def step(self, actions):
         B, n = self.num_envs, self.core.n_vehicles
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions: not numeric ({exc})") from None
-        if a.shape != (B, n):
-            raise ValueError(f"actions: expected shape (num_envs, N) = ({B}, {n}), got {a.shape}")
+        a = array_action("actions (shape (num_envs, N))", actions, (B, n))
         if not np.isfinite(a).all():  # (the per-world reduction only on failure: ~10x dearer)
             finite = np.isfinite(a).all(axis=-1)
             raise ValueError(

@@ -868,11 +868,13 @@ class Network:
         lossy_state = self._ge_advance(rng)
         transmit = (step[:, None] % f.message_period_steps) == self._phase  # (B, N)
         sent = link_up & transmit[:, self._src0]
-        arrival = self._arrivals(rng, sent.reshape(b, n * k), handshake, lossy_state, 0)
+        arrival = self._arrivals(rng, sent.reshape(b, n * k), handshake, lossy_state, 0,
+                                 leader=False)
         fol.push_and_collect(step, packet, arrival)
         if f.leader_faults:
             lead_sent = lead_up & (step % f.message_period_steps == 0)[:, None]
-            lead_arr = self._arrivals(rng, lead_sent, handshake, lossy_state, n * k)
+            lead_arr = self._arrivals(rng, lead_sent, handshake, lossy_state, n * k,
+                                      leader=True)
         else:
             lead_arr = np.where(lead_up, step[:, None], _NEVER)
         self._lead.push_and_collect(step, lead_packet, lead_arr)
@@ -992,11 +994,19 @@ class Network:
         handshake: np.ndarray,
         ge_loss: np.ndarray | None,
         offset: int,
+        *,
+        leader: bool,
     ) -> np.ndarray:
-        """Arrival step per link (B, L) for packets ``sent`` this step; draws jitter and loss."""
+        """Arrival step per link (B, L) for packets ``sent`` this step; draws jitter and loss.
+
+        ``offset`` is where these links start in the Gilbert-Elliott state (the leader
+        links follow the N*K follower links); ``leader`` says which set they are.  Not
+        ``offset == 0``: with K = 0 (nobody hears another vehicle) the leader links
+        start at 0 too.
+        """
         f, step = self.faults, self._step
         delay = np.full(sent.shape, f.delay_steps, dtype=np.int64)
-        per_link = self._fol_link_delay if offset == 0 else self._lead_link_delay
+        per_link = self._lead_link_delay if leader else self._fol_link_delay
         if per_link is not None:
             delay += per_link
         if f.delay_jitter_steps:
@@ -1009,7 +1019,7 @@ class Network:
             sent = sent & ~(rng.random(sent.shape) < p)
         hs = handshake[:, None]
         if hs.any():
-            up = self._link_up.reshape(sent.shape) if offset == 0 else self._lead_up
+            up = self._lead_up if leader else self._link_up.reshape(sent.shape)
             sent = np.where(hs, up, sent)
             delay = np.where(hs, 0, delay)
         return np.where(sent, step[:, None] + delay, _NEVER)

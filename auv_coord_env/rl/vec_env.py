@@ -33,6 +33,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
+from ..envs.actions import is_real_array
 from ..envs.config import EnvConfig
 from ..envs.core import FleetCore
 from ..envs.task import TERMINATION_REASONS
@@ -103,11 +104,12 @@ class SharedPolicyVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
-        try:
-            a = np.asarray(self._actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions: not numeric ({exc})") from None
-        self._actions = None
+        raw, self._actions = self._actions, None
+        a = np.asarray(raw) if not isinstance(raw, (str, bytes)) else np.asarray([raw])
+        if not is_real_array(a):  # the shells' rule (envs/actions.py): no str, complex
+            raise ValueError(f"actions: expected real numbers (int or float), got dtype "
+                             f"{a.dtype}")
+        a = a.astype(np.float64, copy=False)
         if a.size != self.num_envs * self.core.action_dim:
             raise ValueError(
                 f"actions: expected shape (num_envs, 1+M) = ({self.num_envs}, "

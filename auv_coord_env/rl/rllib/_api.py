@@ -6,7 +6,8 @@ API: ``EnvConfig.from_kwargs``, ``config.comm_graph.leader_connected``,
 ``FleetCore(config, n_worlds)``, ``core.reset(rng, mask)``, ``core.step(actions)`` (its
 ``obs``, ``reward``, ``terminated``, ``truncated``), ``core.global_state()``,
 ``core.layout`` (``ObservationLayout``), ``core.action_dim`` / ``obs_dim`` /
-``state_dim`` / ``n_vehicles``; the SB3 side's config helpers (``rl/config.py``).  And the
+``state_dim`` / ``n_vehicles``; the shells' action parser
+``envs.actions.agent_actions``; the SB3 side's config helpers (``rl/config.py``).  And the
 plant's ``STATE_NAMES`` (the order of ``global_state``'s per-vehicle block).
 """
 
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 from ...dynamics.plant import STATE_NAMES
 from ...envs import EnvConfig, FleetCore, ObservationLayout
+from ...envs.actions import agent_actions
 from ..config import ACTIVATIONS, MULTI_AGENT_ENV_ID, merge_env_kwargs, yaml_load
 
 __all__ = [
@@ -23,6 +25,7 @@ __all__ = [
     "EnvConfig",
     "FleetCore",
     "ObservationLayout",
+    "agent_actions",
     "merge_env_kwargs",
     "yaml_load",
 ]

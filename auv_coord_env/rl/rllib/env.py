@@ -48,7 +48,7 @@ from ray.rllib.env.multi_agent_env import MultiAgentEnv
 from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
 from ray.rllib.env.vector.vector_multi_agent_env import VectorMultiAgentEnv
 
-from ._api import EnvConfig, FleetCore
+from ._api import EnvConfig, FleetCore, agent_actions
 
 __all__ = [
     "AGENT_CLASSES",
@@ -136,19 +136,13 @@ class _Worlds:
         """(B, N, 1 + M) from one {agent: action} per world; worlds that wait for their
         autoreset (and send no actions) get zeros, which the reset discards."""
         names, zeros, pending = self.names, self._zeros, self.pending
-        try:
-            rows = [zeros if pending[b] else [act[n] for n in names]
-                    for b, act in enumerate(actions)]
-            a = np.asarray(rows, dtype=np.float64)
-        except KeyError as exc:
-            raise ValueError(f"actions: missing the action of agent {exc.args[0]!r}") from None
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions: not numeric or of the wrong shape ({exc})") from None
-        expected = (self.n_worlds, len(names), self.core.action_dim)
-        if a.shape != expected:
-            raise ValueError(f"actions: expected {expected[0]} worlds of {expected[1]} agents "
-                             f"with {expected[2]} floats each, got shape {a.shape}")
-        return a
+        if len(actions) != self.n_worlds:
+            raise ValueError(f"actions: expected one dict per world ({self.n_worlds}), got "
+                             f"{len(actions)}")
+        # the shells' parser (envs/actions.py): every message names the agent
+        return np.stack([zeros if pending[b] else agent_actions(act, names,
+                                                                  self.core.action_dim)
+                         for b, act in enumerate(actions)])
 
     def step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """One core step; worlds that ended at the last step are reset (next-step autoreset):
