@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_keys", "finite", "integer", "prefixed", "real"]
+__all__ = ["check_keys", "check_seed", "finite", "integer", "prefixed", "real"]
 
 
 def real(name: str, value: object) -> float:
@@ -47,6 +47,19 @@ def integer(name: str, value: object, *, low: int, high: int | None = None) -> i
         bound = f">= {low}" if high is None else f"in [{low}, {high}]"
         raise ValueError(f"{name}: must be an integer {bound}, got {value!r}")
     return int(value)
+
+
+def check_seed(seed: object, name: str = "seed") -> int | None:
+    """A ``reset(seed=...)`` seed: None or an int >= 0 (what ``np.random.default_rng`` and
+    Gymnasium take); ``TypeError`` for bools, floats, strings, ``ValueError`` for a
+    negative int - not numpy's own ``SeedSequence`` errors."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"{name}: expected None or an integer >= 0, got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"{name}: must be None or an integer >= 0, got {seed!r}")
+    return int(seed)
 
 
 def check_keys(name: str, spec: object, allowed: Sequence[str]) -> Mapping[str, Any]:

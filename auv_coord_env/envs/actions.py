@@ -105,15 +105,22 @@ def agent_actions(actions: object, agents: Sequence[str], act_dim: int) -> np.nd
                         f"{list(agents)}, got {type(actions).__name__}: {actions!r}")
     n = len(agents)
     shape = (n, act_dim)
-    # fast path: one conversion of all actions; anything unusual takes the checks below
-    # (which name the agent)
+    # fast path: every action an array of real numbers, one conversion of all; anything
+    # else takes the checks below (which name the agent).  Not np.array of the mixed
+    # values: a bool or str row among float rows would be cast with them.
     if len(actions) == n:
         try:
-            buf: Any = np.array([actions[a] for a in agents])
-        except (KeyError, TypeError, ValueError):
-            buf = None
-        if buf is not None and buf.shape == shape and is_real_array(buf):
-            return buf.astype(np.float64, copy=False)
+            values: list[Any] = [actions[a] for a in agents]
+        except KeyError:
+            values = []
+        if values and all(type(v) is np.ndarray and v.dtype.kind in _REAL_KINDS
+                          for v in values):
+            try:
+                buf = np.array(values, dtype=np.float64)
+            except ValueError:  # ragged
+                buf = None
+            if buf is not None and buf.shape == shape:
+                return buf
     out = np.empty(shape)
     for i, agent in enumerate(agents):
         if agent not in actions:

@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 
+from ..validation import check_seed
 from .actions import array_action
 from .config import EnvConfig
 from .core import FleetCore
@@ -77,7 +78,7 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
     # ------------------------------------------------------------------ api
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; ``seed`` re-seeds ``np_random``; ``options`` is unused in v0."""
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         snap = self.core.reset(self.np_random)
         if self.render_mode == "human":
             self.render()

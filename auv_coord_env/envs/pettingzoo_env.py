@@ -15,6 +15,7 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from ..validation import check_seed
 from .actions import agent_action, agent_actions
 from .config import EnvConfig
 from .core import FleetCore
@@ -179,7 +180,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         """Start an episode.  ``seed`` re-seeds the env's generator; ``options`` is unused in v0."""
         if seed is not None or self.np_random is None:
-            self.np_random = np.random.default_rng(seed)
+            self.np_random = np.random.default_rng(check_seed(seed))
         snap = self.core.reset(self.np_random)
         self.agents = self.possible_agents[:]
         names = self.possible_agents

@@ -30,6 +30,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..validation import check_seed
 from .actions import array_action
 from .config import EnvConfig
 from .core import FleetCore
@@ -119,7 +120,7 @@ class FleetVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Reset all worlds, or those in ``options["reset_mask"]`` (bool, shape (B,))."""
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         mask = None
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=bool)

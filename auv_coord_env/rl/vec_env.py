@@ -37,6 +37,7 @@ from ..envs.actions import is_real_array
 from ..envs.config import EnvConfig
 from ..envs.core import FleetCore
 from ..envs.task import TERMINATION_REASONS
+from ..validation import check_seed
 
 __all__ = ["SharedPolicyVecEnv"]
 
@@ -91,7 +92,7 @@ class SharedPolicyVecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         seed = self._seeds[0]
         if seed is not None or self.np_random is None:
-            self.np_random = np.random.default_rng(seed)
+            self.np_random = np.random.default_rng(check_seed(seed))
         snap = self.core.reset(self.np_random)
         self._reset_seeds()
         self._reset_options()

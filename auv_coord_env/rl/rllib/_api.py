@@ -16,6 +16,7 @@ from __future__ import annotations
 from ...dynamics.plant import STATE_NAMES
 from ...envs import EnvConfig, FleetCore, ObservationLayout
 from ...envs.actions import agent_actions
+from ...validation import check_seed
 from ..config import ACTIVATIONS, MULTI_AGENT_ENV_ID, merge_env_kwargs, yaml_load
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "FleetCore",
     "ObservationLayout",
     "agent_actions",
+    "check_seed",
     "merge_env_kwargs",
     "yaml_load",
 ]

@@ -48,7 +48,7 @@ from ray.rllib.env.multi_agent_env import MultiAgentEnv
 from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
 from ray.rllib.env.vector.vector_multi_agent_env import VectorMultiAgentEnv
 
-from ._api import EnvConfig, FleetCore, agent_actions
+from ._api import EnvConfig, FleetCore, agent_actions, check_seed
 
 __all__ = [
     "AGENT_CLASSES",
@@ -121,7 +121,7 @@ class _Worlds:
 
     def seed(self, seed: int | None) -> None:
         if seed is not None or self.rng is None:
-            self.rng = np.random.default_rng(seed)
+            self.rng = np.random.default_rng(check_seed(seed))
 
     def obs_dicts(self, obs: np.ndarray, worlds: Any) -> list[dict[str, Any]]:
         """Per world in ``worlds``: {agent: observation} (row views of ``obs``)."""
