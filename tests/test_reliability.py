@@ -17,7 +17,7 @@ from auv_coord_env.envs.pettingzoo_env import env as aec_env
 from auv_coord_env.envs.pettingzoo_env import parallel_env
 from auv_coord_env.graph import CommGraph
 
-STAR4 = dict(n_vehicles=4, graph="star", initial_depths=[10.0, 12.0, 14.0, 16.0])
+STAR4 = {"n_vehicles": 4, "graph": "star", "initial_depths": [10.0, 12.0, 14.0, 16.0]}
 
 
 def _run(config: dict, backend: str = "numpy", n_worlds: int = 2, steps: int = 5):
@@ -33,12 +33,12 @@ def _run(config: dict, backend: str = "numpy", n_worlds: int = 2, steps: int = 5
 
 # ------------------------------------------------------------------ defect 1
 @pytest.mark.parametrize("config", [
-    dict(preset="single", link_faults={"loss_probability": 0.2}),
-    dict(preset="single", link_faults={"leader_faults": True, "loss_probability": 0.1}),
-    dict(preset="single", link_faults={"leader_faults": True, "delay_steps": 2,
-                                       "initial_handshake": True}),
-    dict(preset="single", link_faults={"delay_steps": 2}),
-    dict(preset="single", topology={"p_fail": 0.2, "p_recover": 0.5, "include_leader": True}),
+    {"preset": "single", "link_faults": {"loss_probability": 0.2}},
+    {"preset": "single", "link_faults": {"leader_faults": True, "loss_probability": 0.1}},
+    {"preset": "single", "link_faults": {"leader_faults": True, "delay_steps": 2,
+                                       "initial_handshake": True}},
+    {"preset": "single", "link_faults": {"delay_steps": 2}},
+    {"preset": "single", "topology": {"p_fail": 0.2, "p_recover": 0.5, "include_leader": True}},
     dict(STAR4, link_faults={"loss_probability": 0.3, "leader_faults": True}),
     dict(STAR4, topology={"p_fail": 0.2, "p_recover": 0.5, "include_leader": True},
          link_faults={"leader_faults": True}),
