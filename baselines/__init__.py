@@ -12,10 +12,17 @@ from typing import Any
 from auv_coord_env.envs.task import ObservationLayout
 
 from .pid import PIDPolicy
-from .scripted import ASMCPolicy, ScriptedPolicy, SMCPolicy, env_knowledge
+from .scripted import (
+    TUNED_VEHICLES,
+    ASMCPolicy,
+    EnvelopeWarning,
+    ScriptedPolicy,
+    SMCPolicy,
+    env_knowledge,
+)
 
-__all__ = ["POLICIES", "POLICY_NAMES", "ASMCPolicy", "PIDPolicy", "SMCPolicy", "ScriptedPolicy",
-           "env_knowledge", "make_policy"]
+__all__ = ["POLICIES", "POLICY_NAMES", "TUNED_VEHICLES", "ASMCPolicy", "EnvelopeWarning",
+           "PIDPolicy", "SMCPolicy", "ScriptedPolicy", "env_knowledge", "make_policy"]
 
 #: Policy classes by name.
 POLICIES: dict[str, type[ScriptedPolicy]] = {

@@ -59,6 +59,10 @@ class PIDPolicy(ScriptedPolicy):
         if not isinstance(pid, PIDGains):
             raise TypeError(f"pid: expected a PIDGains, got {type(pid).__name__}")
         self.pid = pid
+        self._warn_outside_envelope()
+
+    def uses_default_gains(self) -> bool:
+        return self.pid == _PID
 
     def _new_controller(self) -> PIDController:
         return PIDController(self.rudder_limit, gains=self.pid, model=self.model)

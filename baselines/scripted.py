@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -45,15 +46,40 @@ from auv_coord_env.control.smc import (
     SlidingModeController,
     SMCGains,
 )
-from auv_coord_env.dynamics.vehicle import PitchModel, Vehicle
+from auv_coord_env.dynamics.vehicle import PAPER_AUV, PitchModel, Vehicle
 from auv_coord_env.envs.task import ObservationLayout
 
-__all__ = ["ASMCPolicy", "SMCPolicy", "ScriptedPolicy", "env_knowledge"]
+__all__ = ["TUNED_VEHICLES", "ASMCPolicy", "EnvelopeWarning", "SMCPolicy", "ScriptedPolicy",
+           "env_knowledge"]
 
 # Default gains (frozen, so one shared instance is safe): the paper's.
 _DEPTH = DepthLoopGains()
 _SMC = SMCGains()
 _ADAPTATION = AdaptationGains()
+
+
+class EnvelopeWarning(UserWarning):
+    """A scripted policy runs its default gains outside the setups they were checked on.
+
+    The defaults (the paper's SMC/ASMC gains, the PID tuned by
+    :func:`baselines.pid.tune_pid`) were chosen and checked on the paper's Table 1 vehicle
+    (:data:`TUNED_VEHICLES`); ``docs/baselines.md`` ("Where the default gains hold")
+    lists what was measured elsewhere.  Raised (as a warning) by the constructor when
+    the autopilot's model is another vehicle and the gains are the defaults, and by
+    :meth:`ScriptedPolicy.from_env` when the sign-switching SMC/ASMC (no boundary layer)
+    runs on a graph with a directed cycle among the vehicles.  Pass gains explicitly
+    (or use the ``-bl`` variant) to say you chose them.
+    """
+
+
+#: The vehicles whose pitch model the default gains were tuned and checked on.
+TUNED_VEHICLES: tuple[Vehicle, ...] = (PAPER_AUV,)
+
+
+def _is_tuned_model(model: PitchModel) -> bool:
+    return any(np.allclose(model.a, v.pitch_model().a, rtol=1e-9, atol=0.0)
+               and math.isclose(model.b, v.pitch_model().b, rel_tol=1e-9)
+               for v in TUNED_VEHICLES)
 
 
 def _pitch_model(model: object) -> PitchModel:
@@ -175,10 +201,32 @@ class ScriptedPolicy:
                     "autopilot's nominal model explicitly, model=..."
                 )
             model = default
-        return cls(model=model, **known, **gains)
+        policy = cls(model=model, **known, **gains)
+        policy._warn_graph(getattr(getattr(env, "unwrapped", env), "config", None))
+        return policy
 
     def _new_controller(self) -> Any:
         raise NotImplementedError
+
+    # -------------------------------------------------------------- envelope
+    def uses_default_gains(self) -> bool:
+        """True when every gain is the class default (a boundary layer of the ``-bl``
+        variants counts as default: it is derived from ``dt``)."""
+        raise NotImplementedError
+
+    def _warn_outside_envelope(self) -> None:
+        """:class:`EnvelopeWarning` for default gains on a model they were not tuned on."""
+        if self.uses_default_gains() and not _is_tuned_model(self.model):
+            warnings.warn(
+                f"{type(self).__name__}: the default gains were tuned and checked on the "
+                f"paper's Table 1 vehicle only; this autopilot's model is another vehicle "
+                f"(b = {self.model.b:.4g}, a1 = {self.model.a1:.4g}), on which they may leave "
+                "the envelope (docs/baselines.md, 'Where the default gains hold': the PID "
+                "reaches max_pitch in 2.25 s on REMUS 100).  Pass the gains explicitly to "
+                "silence this.", EnvelopeWarning, stacklevel=3)
+
+    def _warn_graph(self, config: Any) -> None:
+        """Hook of :meth:`from_env`: warnings that need the env's graph."""
 
     # ---------------------------------------------------------------- state
     def reset(self, agents: Sequence[str] | None = None) -> None:
@@ -324,6 +372,22 @@ class SMCPolicy(ScriptedPolicy):
         _check_type("depth", depth, DepthLoopGains)
         _check_type("smc", smc, SMCGains)
         self.depth, self.smc = depth, smc
+        if type(self) is SMCPolicy:
+            self._warn_outside_envelope()
+
+    def uses_default_gains(self) -> bool:
+        return (self.depth == _DEPTH
+                and dataclasses.replace(self.smc, boundary_layer=0.0) == _SMC)
+
+    def _warn_graph(self, config: Any) -> None:
+        graph = getattr(config, "comm_graph", None)
+        if self.smc.boundary_layer == 0.0 and graph is not None and not graph.is_acyclic:
+            warnings.warn(
+                f"{type(self).__name__}: the sign-switching law (boundary_layer = 0) on a "
+                "graph with a directed cycle among the vehicles: on a 5-vehicle leader ring "
+                "the paper's ASMC ended 10 of 16 episodes early (surfaced or too deep; "
+                "docs/baselines.md).  Use the boundary layer ('asmc-bl', 'smc-bl') or pass "
+                "smc= explicitly.", EnvelopeWarning, stacklevel=3)
 
     def _new_controller(self) -> SlidingModeController:
         return SlidingModeController(self.model, depth=self.depth, smc=self.smc)
@@ -352,6 +416,10 @@ class ASMCPolicy(SMCPolicy):
                 "(L^-1 S, computed locally) or 'surface'"
             )
         self.adaptation = adaptation
+        self._warn_outside_envelope()
+
+    def uses_default_gains(self) -> bool:
+        return super().uses_default_gains() and self.adaptation == _ADAPTATION
 
     def _new_controller(self) -> AdaptiveSlidingModeController:
         return AdaptiveSlidingModeController(

@@ -6,6 +6,8 @@ re-layering had fixed it already, checks that it stays fixed).
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium
 import numpy as np
 import pytest
@@ -290,3 +292,48 @@ def test_reset_seed_validated(seed, exc):
         vec.reset(seed=seed)
     # numpy ints are seeds
     parallel_env().reset(seed=np.int64(3))
+
+
+# ------------------------------------------------------------------ defect 7
+def _first_exit(policy_name: str, steps: int, **config) -> int | None:
+    """The step at which the default ``policy_name`` ends an episode early (None: never
+    within ``steps``)."""
+    from baselines import make_policy
+
+    e = parallel_env(**config)
+    obs, _ = e.reset(seed=0)
+    with warnings.catch_warnings():  # the warnings are checked in the test
+        warnings.simplefilter("ignore")
+        policy = make_policy(policy_name, e)
+    for k in range(1, steps + 1):
+        obs, _, term, _, _ = e.step(policy.act(obs))
+        if any(term.values()):
+            return k
+    return None
+
+
+def test_default_gains_envelope():
+    """Defect 7: the default PID on nominal REMUS 100 hit max_pitch at step 45; we chose
+    to document which vehicles the defaults suit and to warn (``EnvelopeWarning``)
+    otherwise (docs/baselines.md, "Where the default gains hold")."""
+    from baselines import EnvelopeWarning, PIDPolicy, make_policy
+    from auv_coord_env.control.pid import PIDGains
+
+    # the measured exit that motivates the warning, and the paper vehicle that holds
+    assert _first_exit("pid", 60, vehicle="remus100") == 45
+    assert _first_exit("pid", 60) is None
+    with pytest.warns(EnvelopeWarning, match="Table 1 vehicle"):
+        make_policy("pid", parallel_env(vehicle="remus100"))
+    with pytest.warns(EnvelopeWarning, match="Table 1 vehicle"):
+        make_policy("asmc-bl", parallel_env(vehicle="remus100"))
+    with pytest.warns(EnvelopeWarning, match="directed cycle"):
+        make_policy("asmc", parallel_env(n_vehicles=5, graph="leader_ring",
+                                         initial_depth_range=[5.0, 35.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", EnvelopeWarning)
+        for name in ("smc", "asmc", "smc-bl", "asmc-bl", "pid"):  # the tuned setup: silent
+            make_policy(name, parallel_env())
+        make_policy("asmc-bl", parallel_env(n_vehicles=5, graph="leader_ring",
+                                            initial_depth_range=[5.0, 35.0]))
+        # explicit gains say the user chose them
+        PIDPolicy.from_env(parallel_env(vehicle="remus100"), pid=PIDGains(k_p=0.1))
