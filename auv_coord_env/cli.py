@@ -122,7 +122,8 @@ def _add_train_parser(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--config", default=None, metavar="FILE",
                     help="hyperparameter YAML keyed by env id (default configs/<algo>.yaml)")
     tr.add_argument("--resume", default=None, metavar="CHECKPOINT",
-                    help="checkpoint zip (or run directory) to continue from; its "
+                    help="checkpoint zip (or run directory: its model.zip, or for a killed "
+                    "run its newest complete checkpoint) to continue from; its "
                     "VecNormalize statistics are restored and the step count continues")
     tr.add_argument("--n-envs", type=_positive_int, default=None, metavar="B",
                     help="parallel envs (auv_coord_v0: worlds, each of N agents)")

@@ -4,6 +4,9 @@
   duplicate key (PyYAML would silently keep the last one).
 * :func:`shipped_path`: a file shipped with the package (scenarios, hyperparameters,
   models), wherever the package is installed.
+* :func:`atomic_write` / :func:`atomic_write_text`: write a result file so that a
+  killed run never leaves a half-written one (a temporary file in the same folder, then
+  ``os.replace``).
 * :func:`read_scenario`: a scenario file as plain data - its descriptive keys
   (``name``, ``description``, ``seed``, ``autopilot_model``) and its environment keys,
   not yet validated against the environment's configuration
@@ -15,8 +18,11 @@ Nothing here imports the environment layer.
 from __future__ import annotations
 
 import json
+import os
 import re
-from collections.abc import Mapping
+import tempfile
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -29,6 +35,9 @@ __all__ = [
     "METADATA_KEYS",
     "SCENARIO_SUFFIXES",
     "ScenarioFile",
+    "atomic_savefig",
+    "atomic_write",
+    "atomic_write_text",
     "list_scenarios",
     "read_scenario",
     "scenario_dir",
@@ -68,6 +77,76 @@ _Loader.add_implicit_resolver(
 def yaml_load(text_or_stream: Any) -> Any:
     """``yaml.safe_load`` with YAML 1.2 floats; a duplicate key raises ``yaml.YAMLError``."""
     return yaml.load(text_or_stream, Loader=_Loader)
+
+
+# ------------------------------------------------------------------ atomic writes
+def _umask() -> int:
+    mask = os.umask(0)  # the only way to read it; set straight back
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()  # what open(path, "w") would give a new file
+
+
+@contextmanager
+def atomic_write(path: str | PathLike, mode: str = "w", *, newline: str | None = None,
+                 encoding: str = "utf-8") -> Iterator[Any]:
+    """Open ``path`` for writing so that it appears complete or not at all.
+
+    Yields a file object on a temporary file in the same folder (so the rename stays on
+    one file system); when the block ends without an exception the data is flushed and
+    fsynced and the file renamed over ``path`` (``os.replace``, atomic on POSIX and
+    Windows).  On an exception (or a kill) ``path`` keeps its previous content, or
+    stays absent; the temporary file is removed (a SIGKILL can leave a hidden
+    ``.NAME.*.tmp`` beside it, never a partial ``NAME``).
+
+    Parameters
+    ----------
+    path
+        The final file.
+    mode
+        ``"w"`` (text) or ``"wb"`` (binary).
+    newline, encoding
+        As for :func:`open` (text mode only).
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode: must be 'w' or 'wb', got {mode!r}")
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        os.chmod(tmp, _FILE_MODE)  # mkstemp makes it 0600
+        if mode == "wb":
+            fh = os.fdopen(fd, "wb")
+        else:
+            fh = os.fdopen(fd, "w", newline=newline, encoding=encoding)
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_text(path: str | PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write`); returns it."""
+    with atomic_write(path) as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def atomic_savefig(fig: Any, path: str | PathLike, **kwargs: Any) -> Path:
+    """``fig.savefig(path, **kwargs)`` atomically (:func:`atomic_write`); the format is
+    the suffix of ``path``."""
+    p = Path(path)
+    with atomic_write(p, "wb") as fh:
+        fig.savefig(fh, format=p.suffix.lstrip(".") or None, **kwargs)
+    return p
 
 
 # ------------------------------------------------------------------ shipped data

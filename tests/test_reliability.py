@@ -316,8 +316,8 @@ def test_default_gains_envelope():
     """Defect 7: the default PID on nominal REMUS 100 hit max_pitch at step 45; we chose
     to document which vehicles the defaults suit and to warn (``EnvelopeWarning``)
     otherwise (docs/baselines.md, "Where the default gains hold")."""
-    from baselines import EnvelopeWarning, PIDPolicy, make_policy
     from auv_coord_env.control.pid import PIDGains
+    from baselines import EnvelopeWarning, PIDPolicy, make_policy
 
     # the measured exit that motivates the warning, and the paper vehicle that holds
     assert _first_exit("pid", 60, vehicle="remus100") == 45
@@ -337,3 +337,116 @@ def test_default_gains_envelope():
                                             initial_depth_range=[5.0, 35.0]))
         # explicit gains say the user chose them
         PIDPolicy.from_env(parallel_env(vehicle="remus100"), pid=PIDGains(k_p=0.1))
+
+
+# ------------------------------------------------------------ crash safety
+def test_atomic_write_failure_mid_write_leaves_no_partial_file(tmp_path):
+    """A failure while writing leaves the old content (or no file), never a partial one,
+    and no temporary file behind."""
+    from auv_coord_env.files import atomic_write, atomic_write_text
+
+    target = tmp_path / "results.csv"
+    with pytest.raises(RuntimeError, match="boom"):
+        with atomic_write(target) as fh:
+            fh.write("a,b\n1,2\n")
+            raise RuntimeError("boom")
+    assert not target.exists() and list(tmp_path.iterdir()) == []
+    atomic_write_text(target, "old\n")
+    with pytest.raises(RuntimeError):
+        with atomic_write(target) as fh:
+            fh.write("new, half")
+            raise RuntimeError("boom")
+    assert target.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == [target.name]
+    with pytest.raises(ValueError, match="mode"):
+        with atomic_write(target, "a"):
+            pass
+
+
+def test_benchmark_and_robustness_writers_are_atomic(tmp_path):
+    """``write_results`` (the benchmark's results.csv) and the robustness CSV writer fail
+    mid-way without leaving a file that looks complete."""
+    from auv_coord_env.experiments import robustness
+    from auv_coord_env.experiments.benchmark import CSV_COLUMNS, write_results
+
+    class _Boom(dict):
+        def get(self, *a):
+            raise RuntimeError("killed mid-write")
+
+    rows = [dict.fromkeys(CSV_COLUMNS, 1.0)] * 50 + [_Boom()]
+    with pytest.raises(RuntimeError):
+        write_results(rows, tmp_path / "results.csv")
+    with pytest.raises(RuntimeError):
+        robustness._write_csv(rows, list(CSV_COLUMNS), tmp_path / "robustness.csv")
+    assert list(tmp_path.iterdir()) == []
+    write_results(rows[:50], tmp_path / "results.csv")
+    assert len((tmp_path / "results.csv").read_text().splitlines()) == 51
+
+
+_KILLED_RUN = r"""
+import sys, time
+from pathlib import Path
+from auv_coord_env import rl
+from auv_coord_env.files import atomic_write
+from auv_coord_env.rl import training
+
+def save_model(model, path):  # the 192-step checkpoint: killed while its zip is written
+    if path.name == "model_192_steps.zip":
+        with atomic_write(path, "wb") as fh:
+            fh.write(b"PK\x03\x04 half a zip")
+            fh.flush()
+            print("SAVING", flush=True)
+            time.sleep(600)
+    with atomic_write(path, "wb") as fh:
+        model.save(fh)
+
+training._save_model = save_model
+rl.train("ppo", "auv_coord_env/DepthControl-v0", 640, 3, sys.argv[1], n_envs=2,
+         hyperparams={"n_steps": 32, "batch_size": 64, "n_epochs": 1},
+         env_kwargs={"episode_steps": 60}, checkpoint_freq=64, final_eval=False,
+         progress_bar=False, tensorboard=False)
+"""
+
+
+def test_training_killed_with_sigkill_resumes_to_the_requested_total(tmp_path):
+    """A small PPO run, SIGKILLed while it writes a checkpoint, resumes from its newest
+    complete checkpoint (``resume=OUT``) and reaches the requested total."""
+    pytest.importorskip("stable_baselines3")
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    import yaml
+
+    from auv_coord_env import rl
+    from auv_coord_env.rl.training import latest_checkpoint
+
+    out = tmp_path / "run"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    child = subprocess.Popen([sys.executable, "-c", _KILLED_RUN, str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        line = child.stdout.readline()  # blocks until the child is mid-save
+        assert line.strip() == "SAVING", child.stderr.read()
+        child.send_signal(signal.SIGKILL)
+        assert child.wait(timeout=30) == -signal.SIGKILL
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    ckpts = out / "checkpoints"
+    assert not (out / "model.zip").exists()
+    assert not (ckpts / "model_192_steps.zip").exists()  # no torn zip under the real name
+    assert latest_checkpoint(out) == ckpts / "model_128_steps.zip"
+
+    res = rl.train("ppo", "auv_coord_env/DepthControl-v0", 640, 3, out, n_envs=2,
+                   hyperparams={"n_steps": 32, "batch_size": 64, "n_epochs": 1},
+                   env_kwargs={"episode_steps": 60}, checkpoint_freq=64, final_eval=False,
+                   progress_bar=False, tensorboard=False, resume=out)
+    run = yaml.safe_load((out / "run.yaml").read_text())
+    assert res.num_timesteps == run["num_timesteps"] == 640
+    assert run["resumed_from"] == str(ckpts / "model_128_steps.zip")
+    assert run["segment_start_timesteps"] == 128
+    assert latest_checkpoint(out) == ckpts / "model_640_steps.zip"
+    leftovers = [p.name for p in ckpts.iterdir() if p.name.startswith(".")]
+    assert len(leftovers) <= 1  # at most the killed save's hidden temporary file

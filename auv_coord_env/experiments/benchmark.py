@@ -68,7 +68,7 @@ from ..distributed import run_tasks  # imports ray only when given an address
 from ..dynamics.vehicle import Vehicle, get_vehicle
 from ..envs.config import EnvConfig, load_scenario
 from ..envs.core import FleetCore
-from ..files import list_scenarios
+from ..files import atomic_savefig, atomic_write, atomic_write_text, list_scenarios
 from .rollout import Episode, rollout
 
 __all__ = [
@@ -753,7 +753,7 @@ def _cell(value: Any) -> str:
 def write_results(rows: Sequence[Mapping[str, Any]], path: str | PathLike) -> Path:
     """``results.csv``: :data:`CSV_COLUMNS`, floats at full precision (``repr``), None empty."""
     p = Path(path)
-    with p.open("w", newline="") as fh:
+    with atomic_write(p, newline="") as fh:  # a killed run leaves no partial CSV
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(CSV_COLUMNS)
         for r in rows:
@@ -857,11 +857,11 @@ def write_outputs(result: BenchmarkResult, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = [write_results(result.rows, out / "results.csv")]
     md = out / "summary.md"
-    md.write_text(format_summary(result))
+    atomic_write_text(md, format_summary(result))
     js = out / "summary.json"
     doc = {"settings": result.settings, "summary": result.summary, "skipped": result.skipped}
-    js.write_text(json.dumps(_finite_or_none(doc), indent=2, default=_json_default,
-                             allow_nan=False))
+    atomic_write_text(js, json.dumps(_finite_or_none(doc), indent=2, default=_json_default,
+                                     allow_nan=False))
     files += [md, js]
     files += plot_depths(result, out)
     files += plot_overlays(result, out)
@@ -933,7 +933,7 @@ def plot_depths(result: BenchmarkResult, out: Path) -> list[Path]:
         fig.suptitle(f"Depths, scenario {sc} (first {n} episode{'s' if n > 1 else ''})")
         fig.tight_layout()
         path = out / f"depth_{slug(sc)}.png"
-        fig.savefig(path, dpi=100)
+        atomic_savefig(fig, path, dpi=100)
         paths.append(path)
     return paths
 
@@ -977,7 +977,7 @@ def plot_overlays(result: BenchmarkResult, out: Path) -> list[Path]:
                      fontsize=10)
         fig.tight_layout()
         path = out / f"depth_overlay_{slug(sc)}.png"
-        fig.savefig(path, dpi=100)
+        atomic_savefig(fig, path, dpi=100)
         paths.append(path)
     return paths
 
@@ -1037,6 +1037,6 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
                     transform=ax.transAxes)
         fig.tight_layout()
         path = out / f"bar_{m.column}.png"
-        fig.savefig(path, dpi=100)
+        atomic_savefig(fig, path, dpi=100)
         paths.append(path)
     return paths

@@ -43,6 +43,7 @@ from ..control.smc import (
 )
 from ..dynamics.plant import THETA, coefficients, level_flight_state
 from ..dynamics.vehicle import PAPER_AUV, Vehicle
+from ..files import atomic_savefig, atomic_write_text
 from ..graph import CommGraph, figure1
 from ..sim.closed_loop import Trajectory, simulate
 from ..sim.schedule import DepthSchedule
@@ -247,7 +248,7 @@ def plot_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
         fig.suptitle(f"{title} (Wang & Zhang 2018, Fig. {fname[3]})")
         fig.tight_layout()
         path = out / f"{fname}.png"
-        fig.savefig(path, dpi=110)
+        atomic_savefig(fig, path, dpi=110)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -323,7 +324,7 @@ def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path,
             "surface_band": 0.02,
             "runs": {name: initial_pitch_metrics(tr, limit) for name, tr in pitch_runs.items()},
         }
-    (out / "metrics.json").write_text(json.dumps(doc, indent=2))
+    atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2))
     plot_figures(runs, out)
     return results
 

@@ -49,6 +49,7 @@ from typing import Any
 
 from .. import metrics
 from ..distributed import run_tasks  # imports ray only when given an address
+from ..files import atomic_savefig, atomic_write, atomic_write_text
 from .benchmark import (
     CSV_COLUMNS,
     PAPER_DEPTH_RANGE,
@@ -409,7 +410,7 @@ def summarize_robustness(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, An
 
 
 def _write_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], path: Path) -> Path:
-    with path.open("w", newline="") as fh:
+    with atomic_write(path, newline="") as fh:  # a killed run leaves no partial CSV
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(columns)
         for r in rows:
@@ -487,7 +488,7 @@ def write_robustness(result: RobustnessResult, out: Path) -> list[Path]:
     files = [_write_csv(result.rows, ALL_COLUMNS, out / "robustness.csv")]
     files.append(_write_csv(result.summary, SUMMARY_COLUMNS, out / "robustness_summary.csv"))
     md = out / "robustness.md"
-    md.write_text(format_robustness(result))
+    atomic_write_text(md, format_robustness(result))
     files.append(md)
     for base in result.settings["scenarios"]:
         for sweep in SWEEPS:
@@ -563,5 +564,5 @@ def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Pa
                  "mean and 95 % interval; success: Wilson)", fontsize=10)
     fig.tight_layout()
     path = out / f"robustness_{sweep}_{slug(base)}.png"
-    fig.savefig(path, dpi=90)
+    atomic_savefig(fig, path, dpi=90)
     return path

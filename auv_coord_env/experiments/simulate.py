@@ -23,6 +23,7 @@ from ..dynamics.vehicle import get_vehicle
 from ..envs.config import EnvConfig, Scenario, load_scenario
 from ..envs.core import FleetCore
 from ..faults.network import LinkFaults
+from ..files import atomic_write_text
 from ..sim.closed_loop import Trajectory
 from .rollout import Episode, rollout
 
@@ -166,7 +167,7 @@ def simulate_scenario(
         },
         "episode": episode,
     }
-    (out / "metrics.json").write_text(json.dumps(doc, indent=2))
+    atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2))
     rep.plot_figures({controller: traj}, out)  # one column: this controller
     if not quiet:
         print(rep.format_table({controller: result}))

@@ -19,6 +19,11 @@ Env ids: the Gymnasium ids (``DummyVecEnv`` of ``n_envs`` copies) or
 ``auv_coord_v0``, the multi-agent env with one policy shared by all agents
 (:class:`~.vec_env.SharedPolicyVecEnv`: ``n_envs`` worlds x N agents).
 
+Crash safety: every file is written to a temporary file in its folder and renamed
+(:func:`auv_coord_env.files.atomic_write`), a checkpoint's yaml last; a run killed
+(even with SIGKILL) resumes with ``resume=OUT`` (``--resume OUT``) from its newest
+complete checkpoint and reaches the requested total.
+
 Seeding: a fresh run seeds everything (torch, the algorithm, the env's generator) with
 ``seed``.  A resumed run is a new *segment* seeded with :func:`segment_seed` of ``seed``
 and the checkpoint's step count, so that it does not replay the random streams (initial
@@ -30,6 +35,7 @@ torch and stable-baselines3 are imported inside the functions.
 from __future__ import annotations
 
 import os
+import pickle
 import platform
 import sys
 import time
@@ -44,6 +50,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..files import atomic_write
 from .config import ALGOS, TrainConfig, resolve_config
 from .policy import (
     CHECKPOINT_PATTERN,
@@ -54,7 +61,8 @@ from .policy import (
     find_run_files,
 )
 
-__all__ = ["TrainResult", "make_env", "package_versions", "segment_seed", "train"]
+__all__ = ["TrainResult", "latest_checkpoint", "make_env", "package_versions", "segment_seed",
+           "train"]
 
 EVAL_FILE = "eval.yaml"
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
@@ -119,8 +127,58 @@ def _checkpoint_timesteps(model_path: Path) -> int:
 
 
 def _write_yaml(path: Path, data: Mapping[str, Any]) -> None:
-    with path.open("w") as fh:
+    with atomic_write(path) as fh:
         yaml.safe_dump(dict(data), fh, sort_keys=False)
+
+
+def _save_model(model: Any, path: Path) -> None:
+    """``model.save`` to a temporary file, then renamed: a kill never leaves a torn zip."""
+    with atomic_write(path, "wb") as fh:
+        model.save(fh)
+
+
+def _save_vecnormalize(venv: Any, path: Path) -> None:
+    """``VecNormalize.save`` (a pickle of the wrapper) written atomically."""
+    with atomic_write(path, "wb") as fh:
+        pickle.dump(venv, fh)
+
+
+def _save_replay_buffer(model: Any, path: Path) -> None:
+    with atomic_write(path, "wb") as fh:
+        model.save_replay_buffer(fh)
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path | None:
+    """The newest *complete* checkpoint zip in ``run_dir/checkpoints`` (None: none).
+
+    Complete: its ``<prefix>_<N>_steps.yaml`` exists.  Every checkpoint file is written
+    atomically and the yaml last, so a run killed while saving leaves at worst an
+    older complete checkpoint and no torn file.
+    """
+    folder = Path(run_dir) / CHECKPOINT_DIR
+    best: tuple[int, Path] | None = None
+    for p in folder.glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
+        m = CHECKPOINT_PATTERN.match(p.name)
+        if m is None or m["prefix"] != CHECKPOINT_PREFIX or not p.with_suffix(".yaml").is_file():
+            continue
+        steps = int(m["steps"])
+        if best is None or steps > best[0]:
+            best = (steps, p)
+    return None if best is None else best[1]
+
+
+def _resume_source(resume: str | Path) -> Path:
+    """A checkpoint zip, or a run directory: its ``model.zip`` if the run finished, else
+    (a run that was killed) its newest complete checkpoint."""
+    p = Path(resume)
+    if p.is_dir() and not (p / MODEL_FILE).is_file():
+        ckpt = latest_checkpoint(p)
+        if ckpt is None:
+            raise FileNotFoundError(
+                f"resume: {str(p)!r} has neither {MODEL_FILE} nor a complete checkpoint in "
+                f"{CHECKPOINT_DIR}/")
+        return ckpt
+    return p
 
 
 def _progress_bar_default() -> bool:
@@ -167,18 +225,28 @@ def _checkpoint_callback(save_freq_steps: int, out: Path, meta: dict[str, Any],
     from stable_baselines3.common.callbacks import CheckpointCallback
 
     class _Checkpoint(CheckpointCallback):
-        """SB3's CheckpointCallback plus ``<prefix>_<N>_steps.yaml`` beside each save."""
+        """SB3's CheckpointCallback (the same files) with every file written atomically
+        and ``<prefix>_<N>_steps.yaml`` last: its presence marks a complete checkpoint
+        (:func:`latest_checkpoint`)."""
 
         def _on_step(self) -> bool:
-            saved = self.n_calls % self.save_freq == 0
-            result = super()._on_step()
-            if saved:
-                _write_yaml(Path(self._checkpoint_path(extension="yaml")), {
-                    **meta, "num_timesteps": int(self.num_timesteps),
-                    "wall_time_s": round(meta["wall_time_before_s"]
-                                         + time.perf_counter() - t_start, 3),
-                })
-            return result
+            if self.n_calls % self.save_freq != 0:
+                return True
+            _save_model(self.model, Path(self._checkpoint_path(extension="zip")))
+            if (self.save_replay_buffer and hasattr(self.model, "replay_buffer")
+                    and self.model.replay_buffer is not None):
+                _save_replay_buffer(self.model, Path(
+                    self._checkpoint_path("replay_buffer_", extension="pkl")))
+            vn = self.model.get_vec_normalize_env()
+            if self.save_vecnormalize and vn is not None:
+                _save_vecnormalize(vn, Path(self._checkpoint_path("vecnormalize_",
+                                                                  extension="pkl")))
+            _write_yaml(Path(self._checkpoint_path(extension="yaml")), {
+                **meta, "num_timesteps": int(self.num_timesteps),
+                "wall_time_s": round(meta["wall_time_before_s"]
+                                     + time.perf_counter() - t_start, 3),
+            })
+            return True
 
     return _Checkpoint(
         save_freq=max(save_freq_steps // n_envs, 1), save_path=str(out / CHECKPOINT_DIR),
@@ -275,8 +343,11 @@ def train(
     config
         Hyperparameter YAML (default ``configs/<algo>.yaml``) or a loaded mapping.
     resume
-        A checkpoint zip or a run directory; its VecNormalize statistics (and the
-        replay buffer, if saved) are restored.  Pass the same env and config.
+        A checkpoint zip or a run directory (its ``model.zip``; for a run that was
+        killed before it finished, its newest complete checkpoint,
+        :func:`latest_checkpoint`); its VecNormalize statistics (and the replay buffer,
+        if saved) are restored.  Pass the same env, config and seed, and ``out`` may be
+        the same directory: the run then continues where it was killed.
     n_envs, env_kwargs, hyperparams
         Overrides of the config section (see :func:`~.config.resolve_config`).
     checkpoint_freq
@@ -323,7 +394,7 @@ def train(
 
     resumed_from, wall_before, stats_path, steps_done = None, 0.0, None, 0
     if resume is not None:
-        model_path, stats_path, _ = find_run_files(resume)
+        model_path, stats_path, _ = find_run_files(_resume_source(resume))
         resumed_from = str(model_path)
         steps_done = _checkpoint_timesteps(model_path)
         meta = model_path.with_suffix(".yaml")
@@ -395,11 +466,11 @@ def train(
     wall = time.perf_counter() - t0
 
     model_path = out / MODEL_FILE
-    model.save(str(model_path))
+    _save_model(model, model_path)
     if isinstance(venv, VecNormalize):
-        venv.save(str(out / VECNORMALIZE_FILE))
+        _save_vecnormalize(venv, out / VECNORMALIZE_FILE)
     if save_replay_buffer and hasattr(model, "save_replay_buffer"):
-        model.save_replay_buffer(str(_replay_buffer_path(model_path)))
+        _save_replay_buffer(model, _replay_buffer_path(model_path))
     run = {
         "algo": algo, "env": env, "seed": seed, "segment_seed": seg_seed,
         "segment_start_timesteps": start_steps,
