@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import IO, Any
 
 import yaml
 
@@ -116,6 +116,7 @@ def atomic_write(path: str | PathLike, mode: str = "w", *, newline: str | None =
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
     try:
         os.chmod(tmp, _FILE_MODE)  # mkstemp makes it 0600
+        fh: IO[Any]
         if mode == "wb":
             fh = os.fdopen(fd, "wb")
         else:

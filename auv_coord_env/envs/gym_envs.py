@@ -85,7 +85,8 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
         return self._obs(snap), self._info(snap)
 
     def step(self, action):
-        a = array_action("action", action, self.action_space.shape, check_finite=True)
+        # rudder-only: one float per vehicle (the action space's shape)
+        a = array_action("action", action, (self.core.n_vehicles,), check_finite=True)
         res = self.core.step(a.reshape(1, self.core.n_vehicles, 1))
         if self.render_mode == "human":
             self.render()
