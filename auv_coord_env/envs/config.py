@@ -127,6 +127,15 @@ ALTERNATIVE_KEYS = (
 )
 
 
+def _at_most(name: str, value: int, high: int) -> int:
+    """``value`` if <= ``high`` (a :data:`MAX_EPISODE_STEPS`-style size bound), else a
+    ``ValueError`` naming ``name``."""
+    if value > high:
+        raise ValueError(f"{name}: must be at most {high} (a size bound of the config: the "
+                         f"arrays it sizes are allocated up front), got {value!r}")
+    return value
+
+
 def _disturbances(spec: object) -> Disturbances:
     if spec is None:
         return Disturbances()
@@ -194,7 +203,7 @@ class EnvConfig:
         setf = object.__setattr__  # frozen: store the normalised values once
         if self.preset not in PRESETS:
             raise ValueError(f"preset: unknown preset {self.preset!r}; allowed: {sorted(PRESETS)}")
-        n = integer("n_vehicles", self.n_vehicles, low=1, high=MAX_VEHICLES)
+        n = _at_most("n_vehicles", integer("n_vehicles", self.n_vehicles, low=1), MAX_VEHICLES)
         setf(self, "n_vehicles", n)
 
         # graph: a name stays a name (readable to_dict); an array or a graph dict
@@ -237,7 +246,8 @@ class EnvConfig:
         # numbers
         setf(self, "control_dt", finite("control_dt", self.control_dt, low=0.0, low_open=True,
                                          unit="s"))
-        setf(self, "substeps", integer("substeps", self.substeps, low=1, high=MAX_SUBSTEPS))
+        setf(self, "substeps", _at_most("substeps", integer("substeps", self.substeps, low=1),
+                                        MAX_SUBSTEPS))
         setf(self, "max_depth", finite("max_depth", self.max_depth, low=0.0, low_open=True,
                                         unit="m"))
         setf(self, "max_pitch", finite("max_pitch", self.max_pitch, low=0.0, low_open=True,
@@ -252,8 +262,9 @@ class EnvConfig:
         if self.initial_speed is not None:
             setf(self, "initial_speed", finite("initial_speed", self.initial_speed, low=0.0,
                                                 low_open=True, unit="m/s"))
-        setf(self, "message_dim", integer("message_dim", self.message_dim, low=0,
-                                          high=MAX_MESSAGE_DIM))
+        setf(self, "message_dim", _at_most("message_dim", integer("message_dim",
+                                                                  self.message_dim, low=0),
+                                           MAX_MESSAGE_DIM))
         setf(self, "reward_weights", RewardWeights.from_spec(self.reward_weights))
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(
@@ -308,8 +319,9 @@ class EnvConfig:
                 f"episode_steps={steps!r}, episode_duration={dur!r}"
             )
         if steps is not None:
-            setf(self, "episode_steps", integer("episode_steps", steps, low=1,
-                                                high=MAX_EPISODE_STEPS))
+            setf(self, "episode_steps", _at_most("episode_steps",
+                                                 integer("episode_steps", steps, low=1),
+                                                 MAX_EPISODE_STEPS))
         else:
             d = finite("episode_duration", dur, low=0.0, low_open=True, unit="s")
             ratio = d / self.control_dt  # may overflow to inf (control_dt=1e-300)
@@ -333,7 +345,8 @@ class EnvConfig:
         setf(self, "model_mismatch", ModelMismatch.from_spec(self.model_mismatch))
         needed = self.slots_needed
         if self.n_slots is not None:
-            setf(self, "n_slots", integer("n_slots", self.n_slots, low=0, high=MAX_SLOTS))
+            setf(self, "n_slots", _at_most("n_slots", integer("n_slots", self.n_slots, low=0),
+                                           MAX_SLOTS))
             if self.n_slots < needed:
                 raise ValueError(
                     f"n_slots: the graph (with its topology schedule) has a vehicle that hears "
