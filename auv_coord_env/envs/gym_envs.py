@@ -17,6 +17,8 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 
+from ..validation import check_seed
+from .actions import array_action
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import agent_infos, fleet_info
@@ -79,22 +81,15 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
     # ------------------------------------------------------------------ api
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; ``seed`` re-seeds ``np_random``; ``options`` is unused in v0."""
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         snap = self.core.reset(self.np_random)
         if self.render_mode == "human":
             self.render()
         return self._obs(snap), self._info(snap)
 
     def step(self, action):
-        shape = self.action_space.shape
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action: not numeric ({exc})") from None
-        if a.shape != shape:
-            raise ValueError(f"action: expected shape {shape}, got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action: must be finite, got {a!r}")
+        # rudder-only: one float per vehicle (the action space's shape)
+        a = array_action("action", action, (self.core.n_vehicles,), check_finite=True)
         res = self.core.step(a.reshape(1, self.core.n_vehicles, 1))
         if self.render_mode == "human":
             self.render()

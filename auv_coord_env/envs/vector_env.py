@@ -30,6 +30,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..validation import check_seed
+from .actions import array_action
 from .config import EnvConfig
 from .core import FleetCore
 from .gym_envs import FleetDepthControlEnv, rudder_only_config
@@ -118,7 +120,7 @@ class FleetVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Reset all worlds, or those in ``options["reset_mask"]`` (bool, shape (B,))."""
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         mask = None
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=bool)
@@ -132,12 +134,7 @@ class FleetVectorEnv(VectorEnv):
 
     def step(self, actions):
         B, n = self.num_envs, self.core.n_vehicles
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions: not numeric ({exc})") from None
-        if a.shape != (B, n):
-            raise ValueError(f"actions: expected shape (num_envs, N) = ({B}, {n}), got {a.shape}")
+        a = array_action("actions (shape (num_envs, N))", actions, (B, n))
         if not np.isfinite(a).all():  # (the per-world reduction only on failure: ~10x dearer)
             finite = np.isfinite(a).all(axis=-1)
             raise ValueError(
