@@ -1,0 +1,97 @@
+"""The main job's two parts, old path beside new, in one process (issue 15).
+
+* Reproduction: the paper's five controller runs one at a time on the numpy reference
+  plant (the earlier ``sim.closed_loop`` path) against ``run_paper`` (the scripted
+  policies through the env, all runs the worlds of one batched FleetCore on the compiled
+  plant).
+* Benchmark: one policy's K seeded episodes of a fault scenario one world at a time
+  (``batch=False``) against one batch of K worlds (the default), which fly the same
+  episodes (tests/test_benchmark.py checks every metric to 1e-9).
+
+CPU time of this process (``time.process_time``) and wall time, interleaved repeats;
+the machine is shared, so compare the ratios.  Usage::
+
+    python benchmarks/bench_main.py [--duration 60] [--episodes 10] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+
+
+def _timed(fn):
+    w, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - w, time.process_time() - c
+
+
+def reproduction_old(setup) -> None:
+    from auv_coord_env.dynamics.plant import coefficients
+    from auv_coord_env.sim.closed_loop import simulate
+    from auv_coord_env.sim.schedule import DepthSchedule
+
+    plant = coefficients(setup.plant)
+    sched = DepthSchedule.constant(setup.desired_depth)
+    for ctrl in setup.controllers().values():
+        simulate(ctrl, setup.graph, plant, setup.initial_state(), sched, dt=setup.dt,
+                 substeps=setup.substeps, n_steps=setup.n_steps)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="episode length [s]")
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scenario", default="paper_faults")
+    ap.add_argument("--policy", default="asmc-bl")
+    args = ap.parse_args(argv)
+
+    from auv_coord_env.dynamics import kernel
+    from auv_coord_env.experiments import benchmark as bm
+    from auv_coord_env.experiments.reproduce import PaperSetup, run_paper
+
+    kernel.warmup()
+    setup = dataclasses.replace(PaperSetup(), duration=args.duration)
+    sc = bm.resolve_scenario(args.scenario).with_duration(args.duration)
+    cases = {
+        "reproduction, 5 runs one at a time (numpy plant, closed loop)":
+            lambda: reproduction_old(setup),
+        "reproduction, run_paper (env rollout, 5 worlds, compiled plant)":
+            lambda: run_paper(setup),
+        f"benchmark {args.policy} x {args.scenario}, {args.episodes} episodes one at a time":
+            lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=False),
+        f"benchmark {args.policy} x {args.scenario}, {args.episodes} episodes as one batch":
+            lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=True),
+    }
+    for fn in cases.values():  # warm every path once (numba, imports)
+        fn()
+    times: dict[str, list[tuple[float, float]]] = {k: [] for k in cases}
+    for r in range(args.repeats):
+        order = list(cases) if r % 2 == 0 else list(reversed(cases))
+        for k in order:
+            times[k].append(_timed(cases[k]))
+    print(f"# bench_main: {platform.processor() or platform.machine()}, nproc "
+          f"{os.cpu_count()}, load {os.getloadavg()}, duration {args.duration} s, "
+          f"{args.repeats} repeats")
+    print("| case | wall [s] (median) | CPU [s] (median) |")
+    print("|---|---|---|")
+    med = {}
+    for k, v in times.items():
+        med[k] = (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
+        print(f"| {k} | {med[k][0]:.2f} | {med[k][1]:.2f} |")
+    keys = list(cases)
+    for a, b, what in ((0, 1, "reproduction"), (2, 3, "benchmark")):
+        ratio = np.array(med[keys[a]]) / np.array(med[keys[b]])
+        print(f"{what}: new path {ratio[0]:.1f}x faster (wall), {ratio[1]:.1f}x (CPU)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
