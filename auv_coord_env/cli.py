@@ -47,7 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:
-    from baselines import POLICY_NAMES  # the policy registry (plain numpy)
+    from ._baselines import load
+
+    POLICY_NAMES = load().POLICY_NAMES  # the policy registry (plain numpy)
 
     sim = sub.add_parser(
         "simulate",
@@ -235,7 +237,8 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
     common.add_argument("--policies", default="scripted",
                         help="comma-separated: smc, asmc (paper gains, sgn), smc-bl, asmc-bl "
                         "(boundary layer phi = k dt), pid, 'scripted' (all of these), "
-                        "ppo:PATH, sac:PATH (a trained run directory or model zip), "
+                        "ppo:PATH, sac:PATH (a trained run directory or model zip, or a "
+                        "shipped model by name: ppo:ppo_paper, ppo:ppo_paper_faults), "
                         "rllib:DIR (an RLlib run or checkpoint directory) (default: scripted)")
     common.add_argument("--scenarios", default="paper",
                         help="comma-separated shipped scenario names (configs/scenarios/: "

@@ -3,7 +3,9 @@
 * :func:`yaml_load`: ``yaml.safe_load`` with YAML 1.2 floats (``3e-4``) that refuses a
   duplicate key (PyYAML would silently keep the last one).
 * :func:`shipped_path`: a file shipped with the package (scenarios, hyperparameters,
-  models), wherever the package is installed.
+  models), wherever the package is installed: the checkout's ``configs/`` and
+  ``baselines/models/``, or their copies below ``auv_coord_env/_data/`` in a wheel
+  (``importlib.resources``); :func:`shipped_model` / :func:`list_models` for the models.
 * :func:`read_scenario`: a scenario file as plain data - its descriptive keys
   (``name``, ``description``, ``seed``, ``autopilot_model``) and its environment keys,
   not yet validated against the environment's configuration
@@ -18,6 +20,7 @@ import json
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from os import PathLike
 from pathlib import Path
 from types import MappingProxyType
@@ -29,10 +32,12 @@ __all__ = [
     "METADATA_KEYS",
     "SCENARIO_SUFFIXES",
     "ScenarioFile",
+    "list_models",
     "list_scenarios",
     "read_scenario",
     "scenario_dir",
     "scenario_path",
+    "shipped_model",
     "shipped_path",
     "yaml_load",
 ]
@@ -71,13 +76,65 @@ def yaml_load(text_or_stream: Any) -> Any:
 
 
 # ------------------------------------------------------------------ shipped data
-_ROOT = Path(__file__).resolve().parent.parent
+#: Where the checkout keeps each shipped folder (parts below the repository root) and
+#: where the wheel installs it (below ``auv_coord_env/_data/``; the ``package-dir``
+#: mapping of pyproject.toml).  The one place that knows both layouts.
+_SHIPPED: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "configs": (("configs",), ("_data", "configs")),
+    "models": (("baselines", "models"), ("_data", "models")),
+}
 
 
-def shipped_path(*parts: str) -> Path:
-    """A file or folder shipped with the project, e.g. ``shipped_path("configs", "ppo.yaml")``
-    (``configs/`` and ``baselines/models/`` of the source tree)."""
-    return _ROOT.joinpath(*parts)
+def _installed_root() -> Path | None:
+    """``auv_coord_env/_data`` of an installed wheel, None in a source checkout."""
+    root = resources.files("auv_coord_env") / "_data"
+    if not root.is_dir():
+        return None
+    if not isinstance(root, Path):  # e.g. a zipped install: the loaders want real files
+        raise RuntimeError(f"auv_coord_env: the shipped data at {root} is not on the file "
+                           "system; install the wheel unzipped (pip install does)")
+    return root.parent
+
+
+def shipped_path(kind: str, *parts: str) -> Path:
+    """A file or folder shipped with the package, wherever the package is installed.
+
+    Parameters
+    ----------
+    kind : {"configs", "models"}
+        ``"configs"``: the hyperparameter files and ``scenarios/`` (``configs/`` of the
+        checkout); ``"models"``: the shipped trained models (``baselines/models/``).
+    *parts : str
+        Path parts below that folder, e.g. ``shipped_path("configs", "ppo.yaml")``.
+
+    Returns
+    -------
+    Path
+        In a wheel install, below ``auv_coord_env/_data/`` (read with
+        ``importlib.resources``); in a source checkout (editable install or
+        ``PYTHONPATH``), the checkout's own folder.  The path may not exist.
+    """
+    if kind not in _SHIPPED:
+        raise ValueError(f"kind: expected one of {list(_SHIPPED)}, got {kind!r}")
+    source, installed = _SHIPPED[kind]
+    root = _installed_root()
+    base = Path(__file__).resolve().parent.parent.joinpath(*source) if root is None \
+        else root.joinpath(*installed)
+    return base.joinpath(*parts)
+
+
+def list_models() -> list[str]:
+    """Names of the shipped models (folders of ``shipped_path("models")``)."""
+    d = shipped_path("models")
+    return sorted(p.name for p in d.iterdir() if p.is_dir()) if d.is_dir() else []
+
+
+def shipped_model(name: str) -> Path:
+    """The folder of the shipped model ``name`` (one of :func:`list_models`)."""
+    path = shipped_path("models", name)
+    if "/" in name or "\\" in name or not path.is_dir():
+        raise FileNotFoundError(f"model: no shipped model {name!r}; shipped: {list_models()}")
+    return path
 
 
 # ------------------------------------------------------------------ scenario files
@@ -89,7 +146,7 @@ SCENARIO_SUFFIXES = (".yaml", ".yml", ".json")
 
 
 def scenario_dir() -> Path:
-    """The shipped scenario files' folder (``configs/scenarios/``)."""
+    """The shipped scenario files' folder (``configs/scenarios/`` of the checkout)."""
     return shipped_path("configs", "scenarios")
 
 

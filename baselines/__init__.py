@@ -3,16 +3,45 @@
 ``SMCPolicy`` and ``ASMCPolicy`` are the paper's controllers, ``PIDPolicy`` a tuned
 cascaded PID; all map observations to actions with a separate controller per agent.
 ``make_policy(name, env_or_layout, **kw)`` builds one by name (for the benchmark CLI).
+
+``baselines`` is also another PyPI project's top-level name (OpenAI Baselines): this
+package carries ``__distribution__ = "auv-coord-env"`` (``auv_coord_env._baselines.load``
+checks it) and warns at import when another installed distribution claims the name too
+(``docs/interop.md``).
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 from auv_coord_env.envs.task import ObservationLayout
 
 from .pid import PIDPolicy
 from .scripted import ASMCPolicy, ScriptedPolicy, SMCPolicy, env_knowledge
+
+#: The distribution this ``baselines`` belongs to (checked by ``auv_coord_env._baselines``).
+__distribution__ = "auv-coord-env"
+
+
+def _other_owners() -> list[str]:
+    """Installed distributions other than auv-coord-env that ship a top-level
+    ``baselines`` (their files and these share one folder: one shadows the other)."""
+    from importlib import metadata
+
+    try:
+        owners = metadata.packages_distributions().get("baselines", [])
+    except Exception:  # broken metadata of an unrelated distribution: nothing to say
+        return []
+    return sorted({o for o in owners if o.lower().replace("_", "-") != __distribution__})
+
+
+if _other_owners():
+    warnings.warn(
+        f"the top-level package 'baselines' is also installed by {_other_owners()}; it shares "
+        "its folder with auv-coord-env's scripted policies and one shadows the other. Use "
+        "separate virtual environments (docs/interop.md, 'The baselines name')",
+        RuntimeWarning, stacklevel=2)
 
 __all__ = ["POLICIES", "POLICY_NAMES", "ASMCPolicy", "PIDPolicy", "SMCPolicy", "ScriptedPolicy",
            "env_knowledge", "make_policy"]

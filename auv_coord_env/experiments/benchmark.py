@@ -318,7 +318,9 @@ class PolicySpec:
 
 def _bind_scripted(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
                    ) -> BoundPolicy:
-    from baselines import make_policy
+    from .._baselines import load
+
+    make_policy = load().make_policy
 
     kw: dict[str, Any] = {}
     if scenario.model is not None:
@@ -351,9 +353,9 @@ def _bind_learned(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
 
 def scripted_policies() -> tuple[str, ...]:
     """The scripted policies' names: :data:`baselines.POLICY_NAMES`, the one registry."""
-    from baselines import POLICY_NAMES
+    from .._baselines import load
 
-    return POLICY_NAMES
+    return tuple(load().POLICY_NAMES)
 
 
 def _allowed_policies() -> str:
@@ -362,7 +364,8 @@ def _allowed_policies() -> str:
 
 def resolve_policy(spec: str) -> PolicySpec:
     """A :class:`PolicySpec` from a name: one of :func:`scripted_policies` or ``ppo:PATH`` /
-    ``sac:PATH`` (loaded here; needs stable-baselines3).
+    ``sac:PATH`` (loaded here; needs stable-baselines3).  ``PATH`` that does not exist and
+    is a bare name is a shipped model (``ppo:ppo_paper``; :func:`~auv_coord_env.files.list_models`).
 
     Raises
     ------
@@ -383,8 +386,17 @@ def resolve_policy(spec: str) -> PolicySpec:
     if not sep or prefix not in LEARNED_PREFIXES or not path:
         raise ValueError(f"policies: unknown policy {name!r}; allowed: {_allowed_policies()}")
     p = Path(path)
+    if not p.exists() and prefix != "rllib" and p.name == path and not p.suffix:
+        # a bare name: a model shipped with the package (baselines/models/, any install)
+        from ..files import list_models, shipped_model
+
+        if path in list_models():
+            p = shipped_model(path)
     if not p.exists():
-        raise FileNotFoundError(f"policies: {name!r}: no run directory or model file {path!r}")
+        from ..files import list_models
+
+        raise FileNotFoundError(f"policies: {name!r}: no run directory or model file {path!r} "
+                                f"(nor a shipped model: {list_models()})")
     if prefix == "rllib":  # an RLlib checkpoint: read without a Ray cluster
         return PolicySpec(name, prefix, p, _load_rllib(name, p))
     try:

@@ -82,7 +82,10 @@ def run_scenario(
         ``termination_reason``, per-vehicle ``disconnected_fraction`` /
         ``isolated_fraction`` (fraction of samples; None without communication faults).
     """
-    from baselines import POLICY_NAMES, make_policy  # the scripted policies (top level)
+    from .._baselines import load
+
+    scripted = load()  # the scripted policies (top-level baselines, checked)
+    POLICY_NAMES, make_policy = scripted.POLICY_NAMES, scripted.make_policy
 
     if controller not in POLICY_NAMES:
         raise ValueError(f"controller: unknown controller {controller!r}; allowed: "

@@ -158,8 +158,10 @@ def yaml_load(text_or_stream: Any) -> Any:
 
 
 def default_config_path(algo: str) -> Path:
-    """``configs/<algo>.yaml`` of the source tree (the package is installed editable)."""
-    return Path(__file__).resolve().parents[2] / "configs" / f"{algo}.yaml"
+    """``configs/<algo>.yaml``, one of the shipped hyperparameter files (wherever installed)."""
+    from ..files import shipped_path
+
+    return shipped_path("configs", f"{algo}.yaml")
 
 
 def load_config_file(path: str | Path) -> dict[str, Any]:

@@ -129,8 +129,10 @@ class RLlibTrainConfig:
 
 
 def default_config_path(algo: str) -> Path:
-    """``configs/rllib_<algo>.yaml`` of the source tree."""
-    return Path(__file__).resolve().parents[3] / "configs" / f"rllib_{algo}.yaml"
+    """``configs/rllib_<algo>.yaml``, a shipped hyperparameter file (wherever installed)."""
+    from ...files import shipped_path
+
+    return shipped_path("configs", f"rllib_{algo}.yaml")
 
 
 def _parse_lin(name: str, value: str) -> float:
