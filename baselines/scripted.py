@@ -221,8 +221,14 @@ class ScriptedPolicy:
         return {agent: self.act_one(agent, obs) for agent, obs in observations.items()}
 
     def act_one(self, agent: str, observation: np.ndarray) -> np.ndarray:
-        """The action of ``agent`` (shape (1 + M,)) from its observation (shape (obs_dim,))."""
-        obs = np.asarray(observation, dtype=float)
+        """The action of ``agent`` (shape (1 + M,)) from its observation (shape (obs_dim,)).
+
+        Computed in float64; returned in the observation's float dtype (float32 for the
+        v1 envs' float32 spaces, so that ``action_space.contains`` holds).
+        """
+        given = np.asarray(observation)
+        out_dtype = given.dtype if given.dtype.kind == "f" else np.dtype(np.float64)
+        obs = given.astype(float)
         if obs.shape != (self.layout.obs_dim,):
             raise ValueError(
                 f"observation of agent {agent!r}: expected shape ({self.layout.obs_dim},), "
@@ -233,7 +239,7 @@ class ScriptedPolicy:
             ctrl = self._agents[agent] = self._new_controller()
             ctrl.reset((1, 1))
         action, self.last_terms[agent] = self._step(ctrl, obs.reshape(1, 1, -1))
-        return action[0, 0]
+        return action[0, 0].astype(out_dtype, copy=False)
 
     def __call__(self, observations: np.ndarray) -> np.ndarray:
         """Batched: ``obs`` of shape (..., obs_dim), e.g. (B, N, obs_dim) -> (B, N, 1 + M).

@@ -32,7 +32,7 @@ auv_coord_v0:
     activation_fn: tanh
     log_std_init: -1.5                # initial rudder noise std exp(-1.5) * 15 deg = 3.3 deg
 
-auv_coord_env/DepthControl-v0:
+auv_coord_env/DepthControl-v1: &depth
   n_timesteps: 1.0e6
   policy: MlpPolicy
   n_envs: 8
@@ -54,7 +54,7 @@ auv_coord_env/DepthControl-v0:
     log_std_init: -1.0
 
 # Centralised: one agent commands all N rudders (message_dim 0).
-auv_coord_env/FleetDepthControl-v0:
+auv_coord_env/FleetDepthControl-v1: &fleet
   n_timesteps: 2.0e6
   policy: MlpPolicy
   n_envs: 8
@@ -75,3 +75,8 @@ auv_coord_env/FleetDepthControl-v0:
     net_arch: {pi: [128, 128], vf: [128, 128]}
     activation_fn: tanh
     log_std_init: -1.0
+
+# The v0 ids (float64 spaces, nested infos; docs/environments.md "Version history"): the
+# same hyperparameters as their v1 sections.
+auv_coord_env/DepthControl-v0: *depth
+auv_coord_env/FleetDepthControl-v0: *fleet

@@ -3,7 +3,7 @@
 # Every key other than n_timesteps, policy, n_envs, normalize, env_kwargs,
 # policy_kwargs is a keyword of stable_baselines3.SAC (unknown keys are errors).
 
-auv_coord_env/DepthControl-v0:
+auv_coord_env/DepthControl-v1: &depth
   n_timesteps: 3.0e5
   policy: MlpPolicy
   n_envs: 1
@@ -23,7 +23,7 @@ auv_coord_env/DepthControl-v0:
     net_arch: [128, 128]
     activation_fn: relu
 
-auv_coord_env/FleetDepthControl-v0:
+auv_coord_env/FleetDepthControl-v1: &fleet
   n_timesteps: 5.0e5
   policy: MlpPolicy
   n_envs: 1
@@ -66,3 +66,8 @@ auv_coord_v0:
   policy_kwargs:
     net_arch: [128, 128]
     activation_fn: relu
+
+# The v0 ids (float64 spaces, nested infos; docs/environments.md "Version history"): the
+# same hyperparameters as their v1 sections.
+auv_coord_env/DepthControl-v0: *depth
+auv_coord_env/FleetDepthControl-v0: *fleet

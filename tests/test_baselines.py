@@ -32,7 +32,9 @@ def paper_runs():
 
 
 def _paper_env(**kw):
-    return parallel_env(preset="paper", vehicle=uncertain_plant(), **kw)
+    # float64 spaces: these tests compare with the reproduction to 1e-9 (float32
+    # observations round the state by ~1e-6; the float32 default: test_env_versions.py)
+    return parallel_env(preset="paper", vehicle=uncertain_plant(), **{"dtype": "float64", **kw})
 
 
 def _policy(name, e):
@@ -109,7 +111,7 @@ def test_parallel_env_with_policy_equals_reproduction(name, paper_runs):
 
 @pytest.mark.parametrize("name", ["asmc", "smc_boundary_layer"])
 def test_aec_env_with_act_one_equals_reproduction(name, paper_runs):
-    e = aec_env(preset="paper", vehicle=uncertain_plant())
+    e = aec_env(preset="paper", vehicle=uncertain_plant(), dtype="float64")  # as _paper_env
     xs, rudders = _rollout_aec(e, _policy(name, e), N_STEPS)
     assert _max_diff(xs, rudders, paper_runs[name]) <= 1e-9
 

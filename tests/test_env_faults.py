@@ -8,14 +8,20 @@ import pytest
 from auv_coord_env.dynamics import PAPER_AUV
 from auv_coord_env.dynamics.plant import Z
 from auv_coord_env.envs.config import EnvConfig
-from auv_coord_env.faults.topology import Topology
 from auv_coord_env.envs.core import FleetCore
+from auv_coord_env.envs.pettingzoo_env import parallel_env as _parallel_env
 from auv_coord_env.envs.task import TERMINATION_REASONS
-from auv_coord_env.envs.pettingzoo_env import parallel_env
 from auv_coord_env.faults.disturbances import Disturbances
 from auv_coord_env.faults.mismatch import ModelMismatch
 from auv_coord_env.faults.network import LinkFaults
+from auv_coord_env.faults.topology import Topology
 from baselines import make_policy
+
+
+def parallel_env(**kw):
+    """The env with float64 spaces: these tests compare observations with the float64
+    state exactly (the float32 default is tested in test_env_versions.py)."""
+    return _parallel_env(**{"dtype": "float64", **kw})
 
 pytestmark = pytest.mark.filterwarnings("ignore:.*(infinity|recommend|should).*:UserWarning")
 

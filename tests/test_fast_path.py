@@ -112,8 +112,8 @@ def test_terminations_match_numpy():
         while fast.agents:
             _, _, _, _, info = fast.step({a: np.full(fast.action_space(a).shape, 1.0)
                                           for a in fast.agents})
-        reasons.add(info["auv_1"]["termination_reason"])
-    assert reasons - {None}
+        reasons.add(info["auv_1"]["termination_code"])
+    assert reasons - {0}
 
 
 @needs_numba

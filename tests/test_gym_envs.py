@@ -13,6 +13,7 @@ from gymnasium.vector import AutoresetMode
 from auv_coord_env.dynamics.plant import Z
 from auv_coord_env.envs.gym_envs import DepthControlEnv, FleetDepthControlEnv
 from auv_coord_env.envs.pettingzoo_env import parallel_env
+from auv_coord_env.envs.task import REWARD_TERMS, Termination
 from auv_coord_env.envs.vector_env import FleetVectorEnv
 from auv_coord_env.registration import ENV_IDS, register_envs
 
@@ -21,18 +22,23 @@ pytestmark = pytest.mark.filterwarnings(
 )
 
 register_envs()  # idempotent; `import auv_coord_env` does it once the lead wires it in
-FLEET = "auv_coord_env/FleetDepthControl-v0"
-SINGLE = "auv_coord_env/DepthControl-v0"
+FLEET = "auv_coord_env/FleetDepthControl-v1"
+SINGLE = "auv_coord_env/DepthControl-v1"
 
 
 def test_ids_are_registered_with_max_episode_steps():
-    assert set(ENV_IDS) == {SINGLE, FLEET}
+    v0 = {i.replace("-v1", "-v0") for i in (SINGLE, FLEET)}
+    assert set(ENV_IDS) == {SINGLE, FLEET} | v0
     for env_id in ENV_IDS:
         spec = gym.spec(env_id)
-        assert spec.max_episode_steps == 6000 and isinstance(spec.entry_point, str)
-    assert gym.spec(FLEET).vector_entry_point == "auv_coord_env.envs.vector_env:FleetVectorEnv"
+        # v0: the TimeLimit of 6000 steps; v1: none (the envs truncate themselves)
+        assert spec.max_episode_steps == (6000 if env_id in v0 else None)
+        assert isinstance(spec.entry_point, str)
+    for fleet in (FLEET, FLEET.replace("-v1", "-v0")):
+        assert gym.spec(fleet).vector_entry_point == \
+            "auv_coord_env.envs.vector_env:FleetVectorEnv"
     register_envs()  # a second call changes nothing (and does not warn)
-    assert gym.spec(FLEET).max_episode_steps == 6000
+    assert gym.spec(FLEET.replace("-v1", "-v0")).max_episode_steps == 6000
 
 
 @pytest.mark.parametrize("env_id", [SINGLE, FLEET])
@@ -64,7 +70,7 @@ def test_single_vehicle_env():
     assert info["z_tilde"] == pytest.approx(obs[lay.DEPTH] - 20.0)
     _, r, term, trunc, info = e.step(np.array([0.3]))
     assert isinstance(r, float) and not term and not trunc
-    assert r == pytest.approx(sum(info["reward_terms"].values()))
+    assert r == pytest.approx(sum(info[f"reward_{k}"] for k in REWARD_TERMS))
     with pytest.raises(ValueError, match="shape"):
         e.step(np.zeros(2))
     with pytest.raises(ValueError, match="finite"):
@@ -121,7 +127,7 @@ def test_make_vec_spaces_and_metadata():
     v = _make_vec(4, preset="chain5")
     assert isinstance(v.unwrapped, FleetVectorEnv)
     assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    assert v.unwrapped.config.n_steps == 6000  # min(config, registered max_episode_steps)
+    assert v.unwrapped.config.n_steps == 6000  # the config's 300 s (v1: no TimeLimit)
     d = v.unwrapped.layout.obs_dim
     assert v.single_observation_space.shape == (5 * d,) and v.observation_space.shape == (4, 5 * d)
     assert v.action_space.shape == (4, 5)
@@ -161,8 +167,7 @@ def test_vector_env_equals_independent_single_world_runs():
         np.testing.assert_array_equal(term, [o[2] for o in outs])
         for b, o in enumerate(outs):
             np.testing.assert_array_equal(info["z_tilde"][b], o[4]["z_tilde"])
-            np.testing.assert_array_equal(info["reward_terms"]["depth"][b],
-                                          o[4]["reward_terms"]["depth"])
+            np.testing.assert_array_equal(info["reward_depth"][b], o[4]["reward_depth"])
     one = FleetVectorEnv(1, preset="chain5")
     single = FleetDepthControlEnv(preset="chain5")
     np.testing.assert_array_equal(one.reset(seed=42)[0][0], single.reset(seed=42)[0])
@@ -176,7 +181,7 @@ def test_next_step_autoreset_is_per_world():
     v.core.x[1, 2, Z] = -1.0  # world 1 breaches the surface on the next step
     obs, r, term, trunc, info = v.step(zero)
     assert term.tolist() == [False, True, False]
-    assert info["termination_reason"].tolist() == [None, "surface", None]
+    assert info["termination_code"].tolist() == [0, Termination.SURFACE, 0]
     assert r[1] < -v.config.reward_weights.termination + 1e-9
     steps_before = v.core.steps.copy()
     obs, r, term, trunc, info = v.step(np.ones((3, 5)))  # world 1's action is ignored
@@ -205,7 +210,7 @@ def test_same_step_and_disabled_autoreset():
     assert info["_final_obs"].tolist() == [True, False] and info["final_obs"][1] is None
     d = v.layout.obs_dim
     assert info["final_obs"][0].reshape(5, d)[0, v.layout.DEPTH] > 100.0
-    assert info["final_info"]["termination_reason"][0] == "max_depth"
+    assert info["final_info"]["termination_code"][0] == Termination.MAX_DEPTH
     assert obs[0].reshape(5, d)[0, v.layout.DEPTH] < 15.0  # already the new episode
     assert v.core.steps.tolist() == [0, 1]
 

@@ -12,6 +12,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, ren
 from auv_coord_env.control.smc import AdaptiveSlidingModeController, SlidingModeController
 from auv_coord_env.dynamics import PAPER_AUV, coefficients
 from auv_coord_env.dynamics.plant import THETA, Z
+from auv_coord_env.envs.infos import TERMINATION_CODES
 from auv_coord_env.envs.pettingzoo_env import AUVCoordParallelEnv, env, parallel_env
 from auv_coord_env.graph import figure1
 from auv_coord_env.sim import DepthSchedule, simulate
@@ -58,7 +59,7 @@ def test_render_modes():
 def test_agents_spaces_and_state():
     e = parallel_env()
     assert e.possible_agents == ["auv_1", "auv_2", "auv_3"]
-    assert e.metadata["name"] == "auv_coord_v0"
+    assert e.metadata["name"] == "auv_coord_v1"
     assert e.observation_space("auv_2") is e.observation_space("auv_2")
     assert e.action_space("auv_2") is e.action_space("auv_2")
     assert e.observation_space("auv_1") is not e.observation_space("auv_2")
@@ -66,9 +67,11 @@ def test_agents_spaces_and_state():
     assert e.action_space("auv_1").shape == (3,)
     obs, infos = e.reset(seed=0)
     assert all(e.observation_space(a).contains(obs[a]) for a in e.agents)
-    assert obs["auv_1"].dtype == np.float64
-    assert set(infos["auv_1"]) == {"t", "z_tilde", "pitch_error", "reward_terms",
-                                   "termination_reason"}
+    assert obs["auv_1"].dtype == np.float32  # the spaces' default; the physics is float64
+    assert e.action_space("auv_1").dtype == e.state_space.dtype == np.float32
+    assert set(infos["auv_1"]) == {"t", "z_tilde", "pitch_error", "reward_depth",
+                                   "reward_pitch", "reward_effort", "reward_termination",
+                                   "termination_code"}
     assert infos["auv_1"]["z_tilde"] == -10.0  # 10 m vs z_d = 20 m
     assert infos["auv_3"]["z_tilde"] == pytest.approx(8.0 - (10.0 + 12.0) / 2)
     s = e.state()
@@ -188,8 +191,9 @@ def test_observation_isolation_on_a_chain():
     # auv_3's single slot holds vehicle 2, with vehicle 2's last message
     s = lay.slot_view(o1["auv_3"])
     assert s.shape == (1, 9) and s[0, lay.SLOT_VALID] == 1.0
-    assert s[0, lay.SLOT_DEPTH] == e1.core.x[0, 1, Z]
-    np.testing.assert_array_equal(s[0, lay.SLOT_MESSAGE:], e1.core.message[0, 1])
+    assert s[0, lay.SLOT_DEPTH] == np.float32(e1.core.x[0, 1, Z])  # float32 spaces
+    np.testing.assert_array_equal(s[0, lay.SLOT_MESSAGE:],
+                                  e1.core.message[0, 1].astype(np.float32))
 
 
 # ---------------------------------------------------------- core equivalence
@@ -214,7 +218,7 @@ class _SMCAdapter:
 @pytest.mark.parametrize("controller_cls", [SlidingModeController, AdaptiveSlidingModeController])
 def test_env_driven_by_core_controller_equals_simulate(controller_cls):
     n_steps = 300
-    e = parallel_env(preset="paper")
+    e = parallel_env(preset="paper", dtype="float64")  # the controller sees the exact state
     obs, _ = e.reset(seed=0)
     x0 = e.core.x[0].copy()
     traj = simulate(
@@ -245,14 +249,13 @@ def test_reward_terms_and_team_mixing():
     _, rm, _, _, _ = m.step(acts)
     w = e.config.reward_weights
     for a in e.agents:
-        terms = info[a]["reward_terms"]
-        assert set(terms) == {"depth", "pitch", "effort", "termination"}
+        terms = {k: info[a][f"reward_{k}"] for k in ("depth", "pitch", "effort", "termination")}
         assert sum(terms.values()) == pytest.approx(r[a])
         assert terms["effort"] == pytest.approx(-w.effort * 0.25)
         assert -(w.depth + w.pitch + w.effort) <= r[a] <= 0.0
     z1 = info["auv_1"]["z_tilde"]
     y = (z1 / e.config.depth_error_scale) ** 2
-    assert info["auv_1"]["reward_terms"]["depth"] == pytest.approx(-w.depth * y / (1 + y))
+    assert info["auv_1"]["reward_depth"] == pytest.approx(-w.depth * y / (1 + y))
     mean = np.mean(list(r.values()))
     for a in e.agents:
         assert rm[a] == pytest.approx(0.5 * r[a] + 0.5 * mean)
@@ -276,8 +279,8 @@ def test_termination_reasons(poke, reason):
     assert e.agents == []
     w = e.config.reward_weights
     for a in e.possible_agents:
-        assert infos[a]["termination_reason"] == reason
-        assert infos[a]["reward_terms"]["termination"] == -w.termination
+        assert TERMINATION_CODES[infos[a]["termination_code"]] == reason
+        assert infos[a]["reward_termination"] == -w.termination
         assert np.isfinite(rew[a])
         assert e.observation_space(a).contains(obs[a])  # even after a NaN state
     with pytest.raises(RuntimeError, match="reset"):
@@ -292,7 +295,7 @@ def test_truncation_at_episode_length():
         assert not any(term.values())
         assert all(trunc.values()) == (k == 3)
     assert infos["auv_1"]["t"] == pytest.approx(0.2)
-    assert infos["auv_1"]["termination_reason"] is None
+    assert infos["auv_1"]["termination_code"] == 0
     assert e.agents == []
     e.reset()
     assert e.agents == e.possible_agents

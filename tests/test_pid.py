@@ -111,7 +111,7 @@ def test_nominal_paper_scenario_reaches_20m_with_rudder_within_limits():
 
 
 def test_policy_in_the_env_equals_the_controller_in_simulate():
-    e = parallel_env(preset="paper")
+    e = parallel_env(preset="paper", dtype="float64")  # compared with simulate exactly
     policy = PIDPolicy.from_env(e)
     obs, _ = e.reset(seed=0)
     x0 = e.state()[:18].reshape(3, 6)

@@ -77,7 +77,7 @@ def test_sb3_check_env(env_id):
 
 # --------------------------------------------------------------- the adapter
 def test_vec_env_spaces_are_the_pettingzoo_agents():
-    pz = auv_coord_env.parallel_env(preset="paper")
+    pz = auv_coord_env.parallel_env(preset="paper", dtype="float64")  # v0 form, as the vec env
     venv = SharedPolicyVecEnv(4, preset="paper")
     assert venv.num_envs == 4 * 3
     assert venv.observation_space == pz.observation_space("auv_1")
@@ -88,7 +88,7 @@ def test_vec_env_spaces_are_the_pettingzoo_agents():
 def test_vec_env_gives_each_agent_its_pettingzoo_observation_and_autoresets():
     """B = 1 against parallel_env, same seed and actions, through two truncations."""
     kw = {"preset": "paper", "initial_depth_range": [5.0, 30.0], "episode_steps": 15}
-    pz = auv_coord_env.parallel_env(**kw)
+    pz = auv_coord_env.parallel_env(**kw, dtype="float64")  # the vec env's float64 obs
     venv = SharedPolicyVecEnv(1, **kw)
     names = pz.possible_agents
     venv.seed(11)

@@ -108,7 +108,7 @@ def test_installed_cli_trains_and_benchmarks(installed: dict) -> None:
     pytest.importorskip("stable_baselines3")
     cli = str(installed["bin"] / "auv-coord")
     work, env = installed["work"], installed["env"]
-    out = _run([cli, "train", "--algo", "ppo", "--env", "auv_coord_env/DepthControl-v0",
+    out = _run([cli, "train", "--algo", "ppo", "--env", "auv_coord_env/DepthControl-v1",
                 "--timesteps", "512", "--n-envs", "1", "--no-tensorboard", "--no-progress-bar",
                 "--out", "run"], work, env)
     assert (work / "run" / "model.zip").is_file(), out.stdout

@@ -68,6 +68,8 @@ FAULT_KEYS = ("link_faults", "topology", "disturbances", "model_mismatch")
 
 #: Render modes every shell accepts (``None``: no rendering).
 RENDER_MODES = ("rgb_array", "human")
+#: Allowed ``dtype`` of the observation and action spaces (the physics is float64).
+DTYPES = ("float32", "float64")
 
 class _Presets(Mapping[str, Mapping[str, Any]]):
     """The named setups: name -> the environment keys of that shipped scenario file
@@ -169,6 +171,10 @@ class EnvConfig:
     # observation size (topology-agnostic policies).
     n_slots: int | None = None
     render_mode: str | None = None  # None, "rgb_array" or "human"
+    # what the shells return (the physics stays float64): the observation/action spaces'
+    # dtype, and flat numeric infos (False) or the nested v0 form (True; docs/environments.md)
+    dtype: str = "float32"  # "float32" or "float64"
+    rich_infos: bool = False
     # faults (all off by default; docs/scenarios.md)
     link_faults: LinkFaults = field(default_factory=LinkFaults)
     topology: Topology = field(default_factory=Topology)
@@ -242,6 +248,16 @@ class EnvConfig:
                                                 low_open=True, unit="m/s"))
         setf(self, "message_dim", integer("message_dim", self.message_dim, low=0))
         setf(self, "reward_weights", RewardWeights.from_spec(self.reward_weights))
+        try:
+            dtype_name = np.dtype(self.dtype).name
+        except TypeError:
+            dtype_name = None
+        if dtype_name not in DTYPES:
+            raise ValueError(f"dtype: must be one of {list(DTYPES)}, got {self.dtype!r}")
+        setf(self, "dtype", dtype_name)
+        if not isinstance(self.rich_infos, (bool, np.bool_)):
+            raise TypeError(f"rich_infos: must be True or False, got {self.rich_infos!r}")
+        setf(self, "rich_infos", bool(self.rich_infos))
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got "

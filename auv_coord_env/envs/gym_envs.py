@@ -1,9 +1,13 @@
 """Gymnasium (single-agent) environments on the shared :class:`~.core.FleetCore` (B = 1).
 
-* ``auv_coord_env/DepthControl-v0`` -> :class:`DepthControlEnv`: one vehicle
+* ``auv_coord_env/DepthControl-v1`` -> :class:`DepthControlEnv`: one vehicle
   that hears the virtual leader (preset ``"single"``).
-* ``auv_coord_env/FleetDepthControl-v0`` -> :class:`FleetDepthControlEnv`: one
+* ``auv_coord_env/FleetDepthControl-v1`` -> :class:`FleetDepthControlEnv`: one
   centralised controller for all N vehicles (preset ``"paper"``).
+
+v1: float32 spaces and flat numeric infos (``dtype``, ``rich_infos``); the ``-v0`` ids
+are the same classes with ``dtype="float64", rich_infos=True`` and a TimeLimit
+(:mod:`auv_coord_env.registration`).
 
 Both use the observation layout, reward and termination of the multi-agent
 env (:class:`~.pettingzoo_env.AUVCoordParallelEnv`), with ``message_dim = 0``:
@@ -12,6 +16,7 @@ a single controller that sees every vehicle has no use for a message channel.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, ClassVar
 
 import gymnasium
@@ -20,10 +25,26 @@ import numpy as np
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import agent_infos, fleet_info
-from .results import StepResult
 from .rendering import FleetRenderer, RendersWorld0
+from .results import StepResult
 
 __all__ = ["DepthControlEnv", "FleetDepthControlEnv", "rudder_only_config"]
+
+
+def _warn_time_limit(spec: Any, cfg: EnvConfig) -> None:
+    """Warn when ``gymnasium.make`` of a v0 id cuts the episode at its registered
+    TimeLimit (``max_episode_steps``), shorter than the config's episode."""
+    from ..registration import MAX_EPISODE_STEPS, V0_KWARGS
+
+    if spec is None or not str(spec.id).endswith("-v0") or cfg.n_steps <= MAX_EPISODE_STEPS:
+        return
+    if any(spec.kwargs.get(k) != v for k, v in V0_KWARGS.items()):
+        return  # not built from a v0 id's registration
+    warnings.warn(
+        f"{spec.id}: the episode lasts {cfg.n_steps} steps ({cfg.n_steps * cfg.control_dt:g} s)"
+        f" but gymnasium.make wraps the env in the id's TimeLimit of {MAX_EPISODE_STEPS} "
+        f"steps, which cuts it there unless max_episode_steps= was passed to make; the v1 "
+        f"ids register no TimeLimit", UserWarning, stacklevel=3)
 
 
 def rudder_only_config(owner: str, preset: str, config: EnvConfig | None,
@@ -58,6 +79,9 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
         self.render_mode = cfg.render_mode
         self.core = FleetCore(cfg, n_worlds=1)
         self.layout = self.core.layout
+        self._dtype = np.dtype(cfg.dtype)  # of the spaces; the core computes in float64
+        self._rich = cfg.rich_infos
+        self._limit_checked = False
         self._renderer: FleetRenderer | None = None
 
     def _check(self, cfg: EnvConfig) -> None:
@@ -77,6 +101,9 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; ``seed`` re-seeds ``np_random``; ``options`` is unused in v0."""
         super().reset(seed=seed)
+        if not self._limit_checked:
+            self._limit_checked = True
+            _warn_time_limit(self.spec, self.config)
         snap = self.core.reset(self.np_random)
         if self.render_mode == "human":
             self.render()
@@ -164,23 +191,24 @@ class DepthControlEnv(_OneWorldEnv):
 
     def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
         super().__init__(config, **kwargs)
-        low, high = self.layout.bounds()
-        self.observation_space = gymnasium.spaces.Box(low, high, dtype=np.float64)
-        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
+        low, high = self.layout.bounds()  # float64
+        dt = self._dtype
+        self.observation_space = gymnasium.spaces.Box(low.astype(dt), high.astype(dt), dtype=dt)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(1,), dtype=self._dtype)
 
     def _check(self, cfg: EnvConfig) -> None:
         if cfg.n_vehicles != 1:
             raise ValueError(
                 f"n_vehicles: DepthControlEnv has one vehicle, got {cfg.n_vehicles} (from "
-                f"the config or scenario); for a fleet use auv_coord_env/FleetDepthControl-v0 "
+                f"the config or scenario); for a fleet use auv_coord_env/FleetDepthControl-v1 "
                 f"or parallel_env(...)"
             )
 
     def _obs(self, snap: StepResult) -> np.ndarray:
-        return snap.obs[0, 0]
+        return snap.obs[0, 0].astype(self._dtype, copy=False)
 
     def _info(self, snap: StepResult) -> dict[str, Any]:
-        return agent_infos(snap)[0]
+        return agent_infos(snap, rich=self._rich)[0]
 
     def _reward(self, res: StepResult) -> float:
         return float(res.reward[0, 0])
@@ -234,18 +262,19 @@ class FleetDepthControlEnv(_OneWorldEnv):
     def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
         super().__init__(config, **kwargs)
         n, d = self.core.n_vehicles, self.layout.obs_dim
-        low, high = self.layout.bounds()
+        low, high = self.layout.bounds()  # float64
         self.observation_space = gymnasium.spaces.Box(
-            np.tile(low, n), np.tile(high, n), dtype=np.float64
+            np.tile(low, n).astype(self._dtype), np.tile(high, n).astype(self._dtype),
+            dtype=self._dtype
         )
-        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(n,), dtype=self._dtype)
         self._obs_shape = (n * d,)
 
     def _obs(self, snap: StepResult) -> np.ndarray:
-        return snap.obs[0].reshape(self._obs_shape)
+        return snap.obs[0].reshape(self._obs_shape).astype(self._dtype, copy=False)
 
     def _info(self, snap: StepResult) -> dict[str, Any]:
-        return fleet_info(snap, 0)
+        return fleet_info(snap, 0, rich=self._rich)
 
     def _reward(self, res: StepResult) -> float:
         return float(res.individual[0].mean())

@@ -17,8 +17,8 @@ from pettingzoo.utils import parallel_to_aec
 from .config import EnvConfig
 from .core import FleetCore
 from .infos import agent_infos
-from .results import NonFiniteActions
 from .rendering import FleetRenderer, RendersWorld0
+from .results import NonFiniteActions
 
 __all__ = ["AUVCoordParallelEnv", "env", "parallel_env"]
 
@@ -49,7 +49,8 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (1 + M,), float64)`` per agent.  ``a[0] * rudder_limit`` is the
+    ``Box(-1, 1, (1 + M,), float32)`` per agent (``dtype="float64"``: float64; the
+    physics computes in float64 either way).  ``a[0] * rudder_limit`` is the
     stern-plane command [rad] (+/-15 deg for the paper vehicle), held over the
     step; the actuator saturates it (and rate-limits it where the vehicle has a
     finite ``rudder_rate_limit``).  ``a[1:]`` is the message that the
@@ -60,7 +61,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
 
     ## Observation Space
 
-    ``Box(low, high, (9 + K (7 + M),), float64)`` per agent, K = the graph's
+    ``Box(low, high, (9 + K (7 + M),), float32)`` per agent (or ``dtype``), K = the graph's
     largest number of follower in-neighbours.  Layout
     (:class:`~auv_coord_env.envs.task.ObservationLayout`):
 
@@ -97,7 +98,9 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
     state after the step (delta: the actual rudder).  So a step costs at most
     ``w_depth + w_pitch + w_effort`` (1.3 by default).  With ``team_reward = l``
     the agent receives ``(1 - l) r_i + l mean_j r_j``.  The signed, weighted
-    terms (before mixing) are in ``infos[agent]["reward_terms"]``.
+    terms (before mixing) are ``infos[agent]["reward_depth"]``, ``["reward_pitch"]``,
+    ``["reward_effort"]``, ``["reward_termination"]`` (``rich_infos=True``: the dict
+    ``infos[agent]["reward_terms"]``).
 
     ## Starting State
 
@@ -111,7 +114,9 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
 
     Terminated (all agents) when any vehicle breaches the surface (z < 0),
     exceeds ``max_depth`` or ``max_pitch``, or its state becomes non-finite
-    (``infos[agent]["termination_reason"]``: ``"surface"``, ``"max_depth"``,
+    (``infos[agent]["termination_code"]``, a code of
+    :data:`~auv_coord_env.envs.infos.TERMINATION_CODES`; ``rich_infos=True``:
+    ``infos[agent]["termination_reason"]``, ``"surface"``, ``"max_depth"``,
     ``"max_pitch"``, ``"non_finite"``).  Truncated after ``episode_steps``
     control steps (default 300 s / 0.05 s = 6000).
 
@@ -131,7 +136,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
     """
 
     metadata: ClassVar[dict[str, Any]] = {
-        "name": "auv_coord_v0",
+        "name": "auv_coord_v1",
         "render_modes": ["rgb_array", "human"],
         "render_fps": 20,  # real time at the default control_dt = 0.05 s
         "is_parallelizable": True,
@@ -145,20 +150,24 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
         n = self.core.n_vehicles
         self.possible_agents = [f"auv_{i + 1}" for i in range(n)]
         self.agents: list[str] = []
-        low, high = self.layout.bounds()
+        low, high = self.layout.bounds()  # float64
         act_dim = self.core.action_dim
         self._act_shape = (act_dim,)
+        # the spaces' dtype (float32 by default); the core computes in float64
+        self._dtype = dtype = np.dtype(self.config.dtype)
+        self._rich = self.config.rich_infos
         # one space object per agent (seeded independently), returned as is every call
         self.observation_spaces = {
-            a: gymnasium.spaces.Box(low, high, dtype=np.float64) for a in self.possible_agents
+            a: gymnasium.spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
+            for a in self.possible_agents
         }
         self.action_spaces = {
-            a: gymnasium.spaces.Box(-1.0, 1.0, shape=(act_dim,), dtype=np.float64)
+            a: gymnasium.spaces.Box(-1.0, 1.0, shape=(act_dim,), dtype=dtype)
             for a in self.possible_agents
         }
         s_low = np.full(self.core.state_dim, -np.inf)
         s_low[-1] = 0.0  # time
-        self.state_space = gymnasium.spaces.Box(s_low, np.inf, dtype=np.float64)
+        self.state_space = gymnasium.spaces.Box(s_low.astype(dtype), np.inf, dtype=dtype)
         self._full_act_shape = (n, act_dim)
         self._world_act_shape = (1, n, act_dim)
         self.np_random: np.random.Generator | None = None
@@ -181,8 +190,8 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
         snap = self.core.reset(self.np_random)
         self.agents = self.possible_agents[:]
         names = self.possible_agents
-        obs = snap.obs[0]
-        infos = dict(zip(names, agent_infos(snap)))
+        obs = snap.obs[0].astype(self._dtype, copy=False)
+        infos = dict(zip(names, agent_infos(snap, rich=self._rich)))
         if self.render_mode == "human":
             self.render()
         return {a: obs[i] for i, a in enumerate(names)}, infos
@@ -209,11 +218,11 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
             raise ValueError(
                 f"action of agent {bad!r}: must be finite, got {actions[bad]!r}") from None
         term, trunc = res.terminated.item(0), res.truncated.item(0)  # Python bools
-        observations = dict(zip(names, res.obs[0]))  # row views, as obs[i]
+        observations = dict(zip(names, res.obs[0].astype(self._dtype, copy=False)))  # rows
         rewards = dict(zip(names, res.reward.tolist()[0]))
         terminations = dict.fromkeys(names, term)
         truncations = dict.fromkeys(names, trunc)
-        infos = dict(zip(names, agent_infos(res)))
+        infos = dict(zip(names, agent_infos(res, rich=self._rich)))
         if term or trunc:
             self.agents = []
         if self.render_mode == "human":
@@ -244,7 +253,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
     def state(self) -> np.ndarray:
         """Global state, shape ``state_space.shape``: x (N*6), rudder (N), message (N*M), z_d,
         dz_d/dt, t."""
-        return self.core.global_state()[0]
+        return self.core.global_state()[0].astype(self._dtype, copy=False)
 
 
 def parallel_env(**config: Any) -> AUVCoordParallelEnv:

@@ -1,6 +1,6 @@
 """B worlds of the centralised fleet env in one :class:`~.core.FleetCore` (no loop over worlds).
 
-Reachable as ``gymnasium.make_vec("auv_coord_env/FleetDepthControl-v0", num_envs=B,
+Reachable as ``gymnasium.make_vec("auv_coord_env/FleetDepthControl-v1", num_envs=B,
 vectorization_mode="vector_entry_point", **config)``.  World b behaves exactly
 like a :class:`~.gym_envs.FleetDepthControlEnv` started from the same initial
 state and given the same actions.
@@ -23,6 +23,7 @@ All initial-state draws of all worlds come from the env's one ``np_random``
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium
@@ -32,8 +33,8 @@ from gymnasium.vector.utils import batch_space
 
 from .config import EnvConfig
 from .core import FleetCore
-from .infos import fleet_info
 from .gym_envs import FleetDepthControlEnv, rudder_only_config
+from .infos import fleet_info
 from .rendering import FleetRenderer
 
 __all__ = ["FleetVectorEnv"]
@@ -83,6 +84,11 @@ class FleetVectorEnv(VectorEnv):
                     f"max_episode_steps: must be an integer >= 1, got {max_episode_steps!r}"
                 )
             if max_episode_steps < cfg.n_steps:
+                # make_vec passes the id's TimeLimit (6000 steps for v0): say it cuts
+                warnings.warn(
+                    f"max_episode_steps={max_episode_steps} is shorter than the configured "
+                    f"episode ({cfg.n_steps} steps = {cfg.n_steps * cfg.control_dt:g} s): "
+                    f"episodes end after {max_episode_steps} steps", UserWarning, stacklevel=2)
                 cfg = cfg.replace(episode_steps=int(max_episode_steps))
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
@@ -105,20 +111,38 @@ class FleetVectorEnv(VectorEnv):
         self.core = FleetCore(cfg, n_worlds=self.num_envs)
         self.layout = self.core.layout
         n, d = self.core.n_vehicles, self.layout.obs_dim
-        low, high = self.layout.bounds()
+        low, high = self.layout.bounds()  # float64
+        self._dtype = dtype = np.dtype(cfg.dtype)  # of the spaces; the core is float64
+        self._rich = cfg.rich_infos
         self.single_observation_space = gymnasium.spaces.Box(
-            np.tile(low, n), np.tile(high, n), dtype=np.float64
+            np.tile(low, n).astype(dtype), np.tile(high, n).astype(dtype), dtype=dtype
         )
-        self.single_action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
+        self.single_action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(n,), dtype=dtype)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._obs_shape = (self.num_envs, n * d)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._renderer: FleetRenderer | None = None
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Reset all worlds, or those in ``options["reset_mask"]`` (bool, shape (B,))."""
-        super().reset(seed=seed)
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict | None = None):
+        """Reset all worlds, or those in ``options["reset_mask"]`` (bool, shape (B,)).
+
+        ``seed``: an int re-seeds the env's one generator; a list of ``num_envs`` ints (as
+        Gymnasium's vector envs take) seeds it from the whole list
+        (``numpy.random.SeedSequence(seeds)``): the same list gives the same episodes,
+        but world ``b`` is not the episode of a single env seeded ``seeds[b]`` (all worlds
+        draw from one stream).  A list of Nones leaves the generator as it is.
+        """
+        if isinstance(seed, (list, tuple)):
+            seeds = _seed_list(seed, self.num_envs)
+            super().reset(seed=None)
+            if seeds is not None:
+                self._np_random = np.random.Generator(
+                    np.random.PCG64(np.random.SeedSequence(seeds)))
+                self._np_random_seed = seeds[0]
+        else:
+            super().reset(seed=seed)
         mask = None
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=bool)
@@ -128,7 +152,8 @@ class FleetVectorEnv(VectorEnv):
                 )
         snap = self.core.reset(self.np_random, mask)
         self._autoreset[slice(None) if mask is None else mask] = False
-        return snap.obs.reshape(self._obs_shape), fleet_info(snap)
+        return (snap.obs.reshape(self._obs_shape).astype(self._dtype, copy=False),
+                fleet_info(snap, rich=self._rich))
 
     def step(self, actions):
         B, n = self.num_envs, self.core.n_vehicles
@@ -153,25 +178,26 @@ class FleetVectorEnv(VectorEnv):
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and pending.any():
             self.core.reset_into(res, self.np_random, pending)
         done = res.terminated | res.truncated
-        obs = res.obs.reshape(self._obs_shape)
+        obs = res.obs.reshape(self._obs_shape)  # a view: reset_into below writes into it
         rewards = _world_mean(res.individual)
         terminated, truncated = res.terminated.copy(), res.truncated.copy()
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(B, None, dtype=object)
             for b in np.flatnonzero(done):  # only the worlds that just ended
-                final_obs[b] = obs[b].copy()
-            final_info = fleet_info(res, copy=True)  # reset_into changes res next
+                final_obs[b] = obs[b].astype(self._dtype)  # a copy
+            # reset_into changes res next
+            final_info = fleet_info(res, copy=True, rich=self._rich)
             self.core.reset_into(res, self.np_random, done)
-            infos = fleet_info(res, copy=False)
+            infos = fleet_info(res, copy=False, rich=self._rich)
             # the neutral outcome of replace_worlds is for the info only: the
             # returned rewards and flags are the ending step's
             infos.update({"final_obs": final_obs, "_final_obs": done.copy(),
                           "final_info": final_info, "_final_info": done.copy()})
             self._autoreset = np.zeros(B, dtype=bool)
         else:
-            infos = fleet_info(res, copy=False)
+            infos = fleet_info(res, copy=False, rich=self._rich)
             self._autoreset = done
-        return obs, rewards, terminated, truncated, infos
+        return obs.astype(self._dtype, copy=False), rewards, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
@@ -190,6 +216,18 @@ class FleetVectorEnv(VectorEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+def _seed_list(seed: list | tuple, num_envs: int) -> list[int] | None:
+    """The ints of a ``reset(seed=[...])`` list, None when all are None."""
+    if len(seed) != num_envs:
+        raise ValueError(f"seed: a list must have num_envs = {num_envs} entries, got "
+                         f"{len(seed)}")
+    if all(v is None for v in seed):
+        return None
+    if any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0 for v in seed):
+        raise ValueError(f"seed: a list must hold integers >= 0 (or only None), got {seed!r}")
+    return [int(v) for v in seed]
 
 
 def _world_mean(individual: np.ndarray) -> np.ndarray:

@@ -148,12 +148,15 @@ class LearnedPolicy:
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """PettingZoo parallel API: one deterministic action per agent, each from its own
-        observation (one batched forward pass for all agents)."""
+        observation (one batched forward pass for all agents).  The actions have the
+        observations' float dtype (float32 for the v1 envs' float32 spaces)."""
         if not observations:
             return {}
         agents = list(observations)
+        first = np.asarray(observations[agents[0]])
+        dtype = first.dtype if first.dtype.kind == "f" else np.dtype(np.float64)
         actions = self(np.stack([np.asarray(observations[a], dtype=np.float64)
-                                 for a in agents]))
+                                 for a in agents])).astype(dtype, copy=False)
         return {a: actions[i] for i, a in enumerate(agents)}
 
     def __repr__(self) -> str:
