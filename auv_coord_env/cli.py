@@ -25,6 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Coordinated depth control of AUV fleets (Wang & Zhang 2018): "
         "reproduction, simulation, training and benchmarks.",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"auv-coord {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     rep = sub.add_parser(
@@ -187,8 +190,12 @@ def _train(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     line = (f"{args.algo} on {args.env}: {result.num_timesteps} steps in "
             f"{result.wall_time_s:.1f} s -> {result.model_path}")
     if result.eval is not None:
-        line += (f"; paper depth IAE {result.eval['depth_iae']:.1f} m s, max |rudder| "
-                 f"{result.eval['max_abs_rudder_deg']:.2f} deg")
+        ev = result.eval
+        # the IAE of an episode that ended early covers only what was flown: say so
+        ended = "not terminated" if ev["termination_reason"] is None \
+            else f"TERMINATED: {ev['termination_reason']}"
+        line += (f"; paper episode flown {ev['duration']:.1f} s ({ended}), depth IAE "
+                 f"{ev['depth_iae']:.1f} m s, max |rudder| {ev['max_abs_rudder_deg']:.2f} deg")
     print(line)
     return 0
 
@@ -266,6 +273,8 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                         help="one world per episode (each exactly parallel_env(...)"
                         ".reset(seed=seed)) instead of K worlds at once")
     common.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    common.add_argument("--overwrite", action="store_true",
+                        help="replace the results of an earlier run in --out (default: refuse)")
     common.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
                         help="run the episodes as Ray tasks, one per policy and scenario (and "
                         "condition): without ADDRESS on a local Ray instance, 'auto' or "
@@ -307,11 +316,19 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
 
 def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     import shlex
+    from pathlib import Path
 
     from .experiments.benchmark import format_summary, run_benchmark
 
     command = shlex.join(["auv-coord", *(sys.argv[1:] if argv is None else argv)])
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
+    # the overwrite guard, as train's: an earlier run's results are not replaced silently
+    marker = Path(args.out) / ("results.csv" if args.command == "benchmark"
+                               else "robustness.csv")
+    if marker.exists() and not args.overwrite:
+        print(f"auv-coord {args.command}: error: {str(marker)!r} exists; pass --overwrite or "
+              "another --out", file=sys.stderr)
+        return 2
     try:
         if args.command == "benchmark":
             result = run_benchmark(

@@ -169,8 +169,14 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"config: no such file {str(p)!r}")
-    with p.open() as fh:
-        data = yaml_load(fh)
+    try:
+        with p.open() as fh:
+            data = yaml_load(fh)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"config: {str(p)!r} is not valid YAML{where}: {problem}") from None
     if not isinstance(data, dict):
         raise ValueError(f"config: {str(p)!r} must be a mapping of env id -> section")
     return data
@@ -183,7 +189,12 @@ def parse_key_values(items: list[str] | None, what: str = "--env-kwargs") -> dic
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise ValueError(f"{what}: expected KEY=VALUE, got {item!r}")
-        out[key.strip()] = yaml_load(text)
+        try:
+            out[key.strip()] = yaml_load(text)
+        except yaml.YAMLError as exc:
+            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise ValueError(f"{what}: {key.strip()}: value {text!r} is not valid YAML "
+                             f"({problem})") from None
     return out
 
 
@@ -324,12 +335,20 @@ def resolve_config(
     if n_ts is None:
         raise ValueError(f"n_timesteps: not in config[{env!r}]; pass timesteps")
     gamma = float(hp.get("gamma", 0.99))
+    config_envs = _positive_int("n_envs", section.get("n_envs", 1))
+    n_envs = config_envs if n_envs is None else _positive_int("n_envs", n_envs)
+    if n_envs != config_envs and "batch_size" in hp and "n_steps" in hp \
+            and "batch_size" not in (hyperparams or {}):
+        # the config's batch size was chosen for its rollout (n_steps * n_envs samples):
+        # keep the number of minibatches per epoch when n_envs changes the rollout
+        hp["batch_size"] = max(2, round(_positive_int("batch_size", hp["batch_size"])
+                                        * n_envs / config_envs))
     return TrainConfig(
         algo=algo,
         env=env,
         n_timesteps=_positive_int("n_timesteps", n_ts),
         policy=str(section.get("policy", "MlpPolicy")),
-        n_envs=_positive_int("n_envs", n_envs if n_envs is not None else section.get("n_envs", 1)),
+        n_envs=n_envs,
         normalize=_normalize(section.get("normalize"), gamma),
         env_kwargs=ekw,
         policy_kwargs=pk,

@@ -148,8 +148,9 @@ def make_env(cfg: TrainConfig, seed: int | None = None):
         if seed is not None:
             venv.seed(seed)
         return VecMonitor(venv)
-    import auv_coord_env  # noqa: F401  (registers the Gymnasium ids)
     from stable_baselines3.common.env_util import make_vec_env
+
+    import auv_coord_env  # noqa: F401  (registers the Gymnasium ids)
 
     return make_vec_env(cfg.env, n_envs=cfg.n_envs, seed=seed, env_kwargs=dict(cfg.env_kwargs))
 
@@ -226,6 +227,11 @@ def _paper_eval_callback(eval_freq: int, env_kwargs: Mapping[str, Any], n_envs: 
             return True
 
     return _PaperEval()
+
+
+def _whole_rollouts(steps: int, rollout: int) -> int:
+    """``steps`` rounded up to a multiple of ``rollout`` (what SB3's learn runs)."""
+    return -(-int(steps) // int(rollout)) * int(rollout)
 
 
 def train(
@@ -310,7 +316,8 @@ def train(
     if (out / MODEL_FILE).exists() and not (overwrite or resume is not None):
         raise FileExistsError(f"{str(out / MODEL_FILE)!r} exists; pass overwrite=True "
                               "(--overwrite) or another out")
-    out.mkdir(parents=True, exist_ok=True)
+    # nothing is written to ``out`` until the env, the model and the step count are
+    # validated (below, before learn)
 
     import stable_baselines3
     import torch
@@ -318,7 +325,6 @@ def train(
 
     torch.set_num_threads(int(n_threads))
     algo_cls = getattr(stable_baselines3, ALGOS[algo])
-    _write_yaml(out / CONFIG_FILE, cfg.to_dict())
     versions = package_versions()
 
     resumed_from, wall_before, stats_path, steps_done = None, 0.0, None, 0
@@ -373,6 +379,12 @@ def train(
     if remaining <= 0:
         raise ValueError(f"timesteps: the checkpoint is at {start_steps} steps, already >= the "
                          f"requested total {cfg.n_timesteps}")
+    # SB3 collects whole rollouts (on-policy: n_steps per sub-env; off-policy: one step per
+    # sub-env), so it runs past a total that is not a multiple of one; ask for what it will
+    # run, so that the progress bar and the learning-rate schedule end at it
+    remaining = _whole_rollouts(remaining, getattr(model, "n_steps", 1) * venv.num_envs)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_yaml(out / CONFIG_FILE, cfg.to_dict())
 
     meta = {
         "algo": algo, "env": env, "seed": seed, "segment_seed": seg_seed,
