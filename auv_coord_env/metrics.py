@@ -521,7 +521,8 @@ def proportion_ci(values: Iterable, confidence: float = 0.95) -> ProportionInter
     (10 of 10 at 95 %: [0.7225, 1]), unlike the Student-t interval of
     :func:`mean_ci`, which gives zero width there; it keeps close to nominal
     coverage for the small n of the benchmark (Brown, Cai & DasGupta 2001).
-    The bound at ``k = 0`` (``k = n``) is exactly 0 (1).
+    The bound at ``k = 0`` (``k = n``) is exactly 0 (1).  Computed by
+    ``scipy.stats.binomtest(k, n).proportion_ci(method="wilson")``.
 
     Parameters
     ----------
@@ -558,15 +559,12 @@ def proportion_ci(values: Iterable, confidence: float = 0.95) -> ProportionInter
         n += 1
     if n == 0:
         raise ValueError("values must contain at least one non-None 0/1 value")
-    p = ones / n
-    z = float(stats.norm.ppf(0.5 * (1.0 + c)))
-    z2n = z * z / n
-    centre = (p + 0.5 * z2n) / (1.0 + z2n)
-    half = z / (1.0 + z2n) * math.sqrt(p * (1.0 - p) / n + 0.25 * z2n / n)
+    # scipy's Wilson score interval (no continuity correction): the formula above
+    ci = stats.binomtest(ones, n).proportion_ci(confidence_level=c, method="wilson")
     # the exact bounds at k = 0 and k = n are 0 and 1; round-off would give 1 - 1e-16
-    low = 0.0 if ones == 0 else max(0.0, centre - half)
-    high = 1.0 if ones == n else min(1.0, centre + half)
-    return ProportionInterval(p, low, high, n, ones)
+    low = 0.0 if ones == 0 else max(0.0, float(ci.low))
+    high = 1.0 if ones == n else min(1.0, float(ci.high))
+    return ProportionInterval(ones / n, low, high, n, ones)
 
 
 def rollout_metrics(
