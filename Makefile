@@ -17,7 +17,7 @@ ROB_EPISODES    ?= 10
 PPO_MODEL       ?= baselines/models/ppo_paper
 
 .PHONY: main test test-slow reproduce lint clean rl benchmark robustness bench distributed \
-	test-distributed-pinned
+	test-distributed-pinned interop test-gym-floor
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,32 @@ $(VENV)/.installed-distributed: $(VENV)/.installed-rl
 	touch $@
 
 distributed: $(VENV)/.installed-distributed
+
+# TorchRL, SuperSuit and BenchMARL (docs/interop.md, tests/test_interop.py), after the CPU
+# torch as for rl.  BenchMARL's own requirements would pull a newer, CUDA torch
+# (torchvision): the constraint file keeps torch at the CPU build installed first.
+$(VENV)/.installed-interop: $(VENV)/.installed-rl
+	$(PY) -m pip install -q torch==2.13.0
+	echo "torch==2.13.0" > $(VENV)/torch-pin.txt
+	$(PY) -m pip install -q -c $(VENV)/torch-pin.txt -e ".[interop]" benchmarl
+	touch $@
+
+interop: $(VENV)/.installed-interop
+
+# The env tests at the declared gymnasium floor (gymnasium>=1.1 in pyproject.toml), in a
+# venv of their own: make_vec(..., "vector_entry_point") needs 1.1's AutoresetMode.
+VENV_FLOOR ?= .venv-gymfloor
+$(VENV_FLOOR)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV_FLOOR)
+	$(VENV_FLOOR)/bin/python -m pip install -q --upgrade pip
+	$(VENV_FLOOR)/bin/python -m pip install -q "gymnasium==1.1.*"
+	$(VENV_FLOOR)/bin/python -m pip install -q -e ".[envs,test]" "gymnasium==1.1.*"
+	touch $@
+
+test-gym-floor: $(VENV_FLOOR)/.installed
+	$(VENV_FLOOR)/bin/python -c "import gymnasium; print('gymnasium', gymnasium.__version__)"
+	$(VENV_FLOOR)/bin/python -m pytest -q tests/test_gym_envs.py tests/test_pettingzoo_env.py \
+	  tests/test_env_versions.py
 
 VENV_PINNED ?= .venv-raypin
 $(VENV_PINNED)/.installed: pyproject.toml
@@ -100,12 +126,17 @@ reproduce: main
 # checks, the training round trip and the shipped-model test run instead of skipping;
 # if that install fails, those tests skip (and say so) and the rest still runs.
 # The distributed extra likewise (the RLlib and Ray tests skip without it); then, unless
-# PINNED=0, the RLlib/Ray tests again on Ray's pinned gymnasium (test-distributed-pinned).
+# PINNED=0, the RLlib/Ray tests again on Ray's pinned gymnasium (test-distributed-pinned);
+# the interop extra too (tests/test_interop.py skips without it); and, unless FLOOR=0, the
+# env tests at the gymnasium floor (test-gym-floor).
 PINNED ?= 1
+FLOOR ?= 1
 test: $(VENV)/.installed
 	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra (torch==2.13.0, stable-baselines3); its tests will skip"
 	@$(MAKE) --no-print-directory distributed || echo "note: could not install the distributed extra (ray==2.61.0); the RLlib and Ray tests will skip"
+	@$(MAKE) --no-print-directory interop || echo "note: could not install torchrl/supersuit/benchmarl (make interop); tests/test_interop.py will skip"
 	$(PY) -m pytest -q
+	@if [ "$(FLOOR)" = 1 ]; then $(MAKE) --no-print-directory test-gym-floor; fi
 	@if [ "$(PINNED)" = 1 ]; then \
 	  if $(MAKE) --no-print-directory $(VENV_PINNED)/.installed; then \
 	    $(MAKE) --no-print-directory test-distributed-pinned; \
@@ -126,4 +157,4 @@ lint: $(VENV)/.installed-lint
 	$(VENV)/bin/mypy
 
 clean:
-	rm -rf $(VENV) $(VENV_PINNED) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(VENV_PINNED) $(VENV_FLOOR) $(OUT) .pytest_cache
