@@ -35,48 +35,23 @@ def test_torchrl_pettingzoo_wrapper_specs_and_rollout() -> None:
     assert torch.isfinite(td["next", "auv", "reward"]).all()
 
 
-def test_benchmarl_mappo_runs_a_few_hundred_frames(tmp_path) -> None:
+def test_benchmarl_mappo_runs_a_few_hundred_frames() -> None:
+    """The docs' BenchMARL snippet: MAPPO for 300 frames (one iteration)."""
     _need("benchmarl")
-    from benchmarl.algorithms import MappoConfig
-    from benchmarl.experiment import Experiment, ExperimentConfig
-    from benchmarl.models.mlp import MlpConfig
-
-    from auv_coord_env.interop import benchmarl_task
-
-    cfg = ExperimentConfig.get_from_yaml()
-    cfg.save_folder = str(tmp_path)
-    cfg.loggers = []
-    cfg.max_n_frames = 600
-    cfg.on_policy_collected_frames_per_batch = 300
-    cfg.on_policy_n_envs_per_worker = 2
-    cfg.on_policy_minibatch_size = 100
-    cfg.on_policy_n_minibatch_iters = 2
-    cfg.evaluation = False
-    cfg.render = False
-    cfg.create_json = False
-    cfg.checkpoint_at_end = False
-    exp = Experiment(task=benchmarl_task(episode_steps=50),
-                     algorithm_config=MappoConfig.get_from_yaml(),
-                     model_config=MlpConfig.get_from_yaml(),
-                     critic_model_config=MlpConfig.get_from_yaml(), seed=0, config=cfg)
-    exp.run()
-    assert exp.total_frames == 600 and exp.n_iters_performed == 2
+    ns = _run_snippet("benchmarl")
+    assert ns["exp"].total_frames == 300 and ns["exp"].n_iters_performed == 1
 
 
 def test_supersuit_sb3_with_seed_is_reproducible_and_keeps_truncation() -> None:
+    """The docs' SuperSuit snippet: PPO(..., seed=0) runs, twice alike; truncation is
+    reported as SB3 expects."""
     _need("supersuit")
     _need("stable_baselines3")
-    from stable_baselines3 import PPO
-
     from auv_coord_env.interop import supersuit_vec_env
 
-    def weights() -> np.ndarray:
-        venv = supersuit_vec_env(2, episode_steps=20)
-        model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, seed=0, device="cpu")
-        model.learn(192)
-        return model.policy.state_dict()["action_net.weight"].numpy().copy()
-
-    np.testing.assert_array_equal(weights(), weights())  # seed=0 works and fixes the run
+    runs = [_run_snippet("supersuit-sb3")["model"] for _ in range(2)]
+    w = [m.policy.state_dict()["action_net.weight"].numpy() for m in runs]
+    np.testing.assert_array_equal(w[0], w[1])  # seed=0 works and fixes the run
     venv = supersuit_vec_env(2, episode_steps=3)
     venv.seed(5)
     venv.reset()
@@ -85,3 +60,47 @@ def test_supersuit_sb3_with_seed_is_reproducible_and_keeps_truncation() -> None:
         _, _, dones, infos = venv.step_wait()
     assert dones.all()
     assert all(i["TimeLimit.truncated"] and "terminal_observation" in i for i in infos)
+
+
+# ----------------------------------------------------------- docs/interop.md snippets
+def _snippets() -> list[tuple[str, list[str], str]]:
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "interop.md").read_text()
+    out = []
+    for block in re.findall(r"```python\n(.*?)```", text, re.S):
+        m = re.match(r"# snippet: (\S+) \(needs: ([^)]*)\)\n", block)
+        assert m, f"a python block of docs/interop.md has no '# snippet:' line:\n{block}"
+        out.append((m.group(1), [n.strip() for n in m.group(2).split(",")], block))
+    return out
+
+
+SNIPPETS = _snippets()
+
+
+def test_every_library_of_the_issue_has_a_snippet() -> None:
+    names = {name for name, _, _ in SNIPPETS}
+    assert {"rllib", "torchrl", "benchmarl", "supersuit-sb3", "cleanrl-loop",
+            "gymnasium-module-id"} <= names
+
+
+def _run_snippet(name: str) -> dict:
+    """Run the snippet ``name`` of docs/interop.md; its namespace."""
+    (code,) = [c for n, _, c in SNIPPETS if n == name]
+    ns: dict = {"__name__": f"snippet_{name}"}
+    exec(compile(code, f"docs/interop.md:{name}", "exec"), ns)
+    return ns
+
+
+#: Snippets with a test of their own above (run there once, with more checks).
+_OWN_TEST = {"benchmarl", "supersuit-sb3"}
+
+
+@pytest.mark.parametrize(("name", "needs"), [(n, d) for n, d, _ in SNIPPETS
+                                             if n not in _OWN_TEST],
+                         ids=[n for n, _, _ in SNIPPETS if n not in _OWN_TEST])
+def test_docs_snippet(name: str, needs: list[str]) -> None:
+    for module in needs:
+        _need(module)
+    _run_snippet(name)
