@@ -6,7 +6,8 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 OUT    ?= out
 
-# Benchmark (docs/benchmark.md) and robustness sweep (docs/robustness.md) settings.
+# Benchmark (docs/benchmark.md) and robustness sweep (docs/robustness.md) settings.  The
+# targets regenerate out/ on purpose, so they pass --overwrite (the CLI refuses by default).
 # `scripted` = every scripted policy (baselines.POLICY_NAMES, the one list).
 BENCH_POLICIES  ?= scripted
 BENCH_SCENARIOS ?= paper,paper_uncertain,paper_faults,chain5_faults
@@ -104,12 +105,14 @@ main: $(VENV)/.installed
 benchmark: $(VENV)/.installed
 	@$(call with_ppo,$(BENCH_POLICIES)); \
 	set -x; $(PY) -m auv_coord_env benchmark --policies "$$POLICIES" \
-	  --scenarios $(BENCH_SCENARIOS) --episodes $(BENCH_EPISODES) --seed 0 --out $(OUT)/benchmark
+	  --scenarios $(BENCH_SCENARIOS) --episodes $(BENCH_EPISODES) --seed 0 --out $(OUT)/benchmark \
+	  --overwrite
 
 robustness: $(VENV)/.installed
 	@$(call with_ppo,$(ROB_POLICIES)); \
 	set -x; $(PY) -m auv_coord_env robustness --policies "$$POLICIES" \
-	  --scenarios $(ROB_SCENARIOS) --episodes $(ROB_EPISODES) --seed 0 --out $(OUT)/robustness
+	  --scenarios $(ROB_SCENARIOS) --episodes $(ROB_EPISODES) --seed 0 --out $(OUT)/robustness \
+	  --overwrite
 
 # Environment speed beside MPE and VMAS -> benchmarks/RESULTS.md, scaling.png, results.json
 # (~5 min on 2 cores).  torch (CPU build) before the bench extra: vmas depends on torch,

@@ -91,4 +91,5 @@ def benchmarl_task(**config: Any) -> Any:
     ``benchmarl.experiment.Experiment(task=benchmarl_task(preset="paper"), ...)``)."""
     from .benchmarl_task import AUVCoordTask
 
-    return AUVCoordTask.AUV_COORD.get_task(config=dict(config))
+    member: Any = AUVCoordTask.AUV_COORD  # an Enum member (declared as None, BenchMARL's way)
+    return member.get_task(config=dict(config))

@@ -76,7 +76,7 @@ def test_episode_seed_replays_the_env_episode():
     logs = bm.run_episodes("pid", "paper", 2, seed=3)
     for e, log in enumerate(logs):
         assert log.seed == bm.episode_seed(3, "paper", e)
-        env = parallel_env(preset="paper", initial_depth_range=[5.0, 15.0])
+        env = parallel_env(preset="paper", initial_depth_range=[5.0, 15.0], dtype="float64")
         obs, _ = env.reset(seed=log.seed)
         np.testing.assert_array_equal([o[0] for o in obs.values()], log.initial_depths)
 

@@ -66,7 +66,8 @@ def test_same_observations_and_rewards_as_parallel_env(extra):
     """Seed s and the same actions: the RLlib env's observations, rewards and ends are
     parallel_env's, step for step to the truncation (faults included)."""
     kw = {**SHORT, **extra}
-    ours, ref = AUVCoordMultiAgentEnv(kw), auv_coord_env.parallel_env(**kw)
+    # the RLlib env is float64 (v0 form): compare with parallel_env of the same dtype
+    ours, ref = AUVCoordMultiAgentEnv(kw), auv_coord_env.parallel_env(**kw, dtype="float64")
     o1, _ = ours.reset(seed=7)
     o2, _ = ref.reset(seed=7)
     assert o1.keys() == o2.keys()
