@@ -50,6 +50,7 @@ def test_nothing_is_written_before_validation(tmp_path, capsys: pytest.CaptureFi
 
 
 def test_batch_size_follows_the_rollout() -> None:
+    pytest.importorskip("stable_baselines3")  # resolve_config reads SB3's signatures
     base = resolve_config("ppo", DEPTH.replace("-v1", "-v0"))
     assert base.n_envs == 8 and base.hyperparams["n_steps"] == 512
     assert base.hyperparams["batch_size"] == 1024  # 4 minibatches of a 4096-sample rollout
