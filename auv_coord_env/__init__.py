@@ -4,8 +4,8 @@ The core (``dynamics``, ``graph``, ``comms``, ``control``, ``faults``, ``sim``,
 ``metrics``) is plain numpy, and importing it loads neither gymnasium, pettingzoo, torch
 nor numba.  ``parallel_env`` / ``env`` build the PettingZoo environments; the Gymnasium
 ids ``auv_coord_env/DepthControl-v1`` and ``auv_coord_env/FleetDepthControl-v1`` (and
-their ``-v0`` forms, float64 spaces and nested infos) are registered as soon as both this package and gymnasium are imported
-(:mod:`.registration`).
+their ``-v0`` forms, float64 spaces and nested infos) are registered as soon as both
+this package and gymnasium are imported (:mod:`.registration`).
 """
 
 from __future__ import annotations
