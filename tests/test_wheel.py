@@ -101,7 +101,12 @@ def test_installed_package_opens_a_shipped_scenario(installed: dict) -> None:
     site = str(installed["site"])
     assert out[0].startswith(site) and out[1].startswith(site), out
     assert out[2] == os.path.join(site, "auv_coord_env", "_data", "configs", "scenarios")
-    assert out[3] == "5 ['ppo_paper', 'ppo_paper_faults']"
+    n_agents, models = out[3].split(" ", 1)
+    assert n_agents == "5"  # chain5_faults
+    # every model folder of the checkout is installed (more may be added later)
+    from auv_coord_env.files import list_models
+
+    assert models == str(list_models()) and "'ppo_paper'" in models
 
 
 def test_installed_cli_trains_and_benchmarks(installed: dict) -> None:
