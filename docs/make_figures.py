@@ -25,7 +25,7 @@ MAX_BYTES = 150_000
 SELECTION = (
     ("reproduction", ("fig*.png",), "reproduction"),
     ("benchmark", ("depth_overlay_*.png", "bar_depth_iae_m_s.png", "bar_success.png",
-                   "bar_rudder_tv_deg.png"), "benchmark"),
+                   "bar_rudder_total_variation_deg.png"), "benchmark"),
     ("robustness", ("robustness_*.png",), "robustness"),
     ("isolation_fig", ("depth_paper_isolation.png",), "robustness"),
 )

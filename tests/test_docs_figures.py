@@ -59,9 +59,15 @@ def test_make_figures_compresses_under_the_limit(tmp_path):
     fig, ax = plt.subplots(figsize=(12, 7))
     t = np.linspace(0, 300, 6001)
     for k in range(3):
-        ax.plot(t, np.sin(t * (k + 1)) + 0.1 * np.sin(40 * t), lw=0.8)
-    fig.savefig(tmp_path / "out" / "reproduction" / "fig4_depth.png", dpi=110)
+        ax.plot(t, 20 - 10 * np.exp(-t / (30 * (k + 1))), lw=0.8)  # like Fig. 4
+    ax.grid(True)
+    raw = tmp_path / "out" / "reproduction" / "fig4_depth.png"
+    fig.savefig(raw, dpi=110)
     plt.close(fig)
     assert mf.main([str(tmp_path / "out"), str(tmp_path / "figs")]) == 0
     png = tmp_path / "figs" / "reproduction" / "fig4_depth.png"
-    assert png.is_file() and png.stat().st_size <= mf.MAX_BYTES
+    assert png.is_file() and png.stat().st_size <= min(mf.MAX_BYTES, raw.stat().st_size)
+    # an image that no palette brings under the limit is an error, not a large file
+    noise = np.random.default_rng(0).integers(0, 256, (600, 600, 3), dtype=np.uint8)
+    plt.imsave(raw, noise)
+    assert mf.main([str(tmp_path / "out"), str(tmp_path / "figs2")]) == 1

@@ -288,8 +288,14 @@ def test_reset_seed_validated(seed, exc):
             g.reset(seed=seed)
     vec = gymnasium.make_vec("auv_coord_env/FleetDepthControl-v0", num_envs=2,
                              vectorization_mode="vector_entry_point")
-    with pytest.raises(exc, match="^seed: "):
-        vec.reset(seed=seed)
+    if isinstance(seed, list):
+        vec.reset(seed=seed)  # a vector env takes one seed per world, as Gymnasium's do
+        for bad in ([1, -2], [1, 1.5], [1], ["a", 2]):
+            with pytest.raises(ValueError, match="^seed: "):
+                vec.reset(seed=bad)
+    else:
+        with pytest.raises(exc, match="^seed: "):
+            vec.reset(seed=seed)
     # numpy ints are seeds
     parallel_env().reset(seed=np.int64(3))
 
