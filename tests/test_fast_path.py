@@ -413,3 +413,40 @@ def test_vector_world_mean_is_numpy_mean_bit_for_bit(n):
     x[0] = -0.0
     got, want = _world_mean(x), x.mean(axis=-1)
     np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+
+
+# ------------------------------------------------- issue 11 task options
+_NEW_TASK = {"reward_model": "band", "observation_memory": "integral",
+             "reward_weights": {"team_depth": 0.5, "rudder_rate": 0.25}}
+
+
+@needs_numba
+def test_band_reward_and_memory_match_numpy_over_episodes():
+    # episodes reset; errors inside the memory's 1 m zone (start near z_d) and outside
+    fast, ref = _pair(preset="chain5", initial_depth_range=[17.0, 23.0], team_reward=0.2,
+                      episode_steps=120, **_NEW_TASK)
+    seen = _run_parallel_pair(fast, ref, 300, seed=11, scale=0.5)
+    assert seen["truncated"] >= 2
+    assert fast.core.task.extended and fast.core.memory is not None
+
+
+@needs_numba
+def test_band_reward_and_memory_match_numpy_in_the_vector_env_with_autoreset():
+    kw = {"num_envs": 6, "autoreset_mode": "NextStep", "episode_steps": 50,
+          "initial_depth_range": [15.0, 25.0], "max_pitch": 0.3, **_NEW_TASK}
+    fast, ref = FleetVectorEnv(**kw), FleetVectorEnv(**kw)
+    fast.core.set_backend("numba")
+    ref.core.set_backend("numpy")
+    o1, _ = fast.reset(seed=3)
+    o2, _ = ref.reset(seed=3)
+    _close(o1, o2)
+    rng = np.random.default_rng(3)
+    for k in range(160):
+        a = rng.uniform(-1.5, 1.5, (6, 3))
+        o1, r1, te1, tr1, i1 = fast.step(a)
+        o2, r2, te2, tr2, i2 = ref.step(a)
+        _close(o1, o2, f"obs {k}")
+        _close(r1, r2, f"reward {k}")
+        np.testing.assert_array_equal(te1, te2)
+        np.testing.assert_array_equal(tr1, tr2)
+        _same_info(i1, i2, f"infos {k}")

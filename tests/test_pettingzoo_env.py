@@ -246,7 +246,9 @@ def test_reward_terms_and_team_mixing():
     w = e.config.reward_weights
     for a in e.agents:
         terms = info[a]["reward_terms"]
-        assert set(terms) == {"depth", "pitch", "effort", "termination"}
+        assert set(terms) == {"depth", "pitch", "effort", "termination", "team_depth",
+                              "rudder_rate"}
+        assert terms["team_depth"] == terms["rudder_rate"] == 0.0  # off by default
         assert sum(terms.values()) == pytest.approx(r[a])
         assert terms["effort"] == pytest.approx(-w.effort * 0.25)
         assert -(w.depth + w.pitch + w.effort) <= r[a] <= 0.0

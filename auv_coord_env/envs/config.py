@@ -58,7 +58,7 @@ from ..files import FORBIDDEN_KEYS, METADATA_KEYS, ScenarioFile, list_scenarios,
 from ..graph import CommGraph, adjacency_from_spec, make_graph
 from ..sim.schedule import DepthSchedule
 from ..validation import check_keys, finite, integer, prefixed, real
-from .task import RewardWeights
+from .task import OBSERVATION_MEMORIES, REWARD_MODELS, RewardWeights
 
 __all__ = ["ALTERNATIVE_KEYS", "FAULT_KEYS", "PRESETS", "RENDER_MODES", "EnvConfig", "Scenario",
            "load_scenario"]
@@ -161,6 +161,14 @@ class EnvConfig:
     depth_error_scale: float = 5.0  # [m] normalisation of the coordinated depth error
     pitch_error_scale: float = 0.05  # [rad] normalisation of the coordinated pitch error
     team_reward: float = 0.0  # r_i <- (1 - team) r_i + team * mean_j r_j
+    # the depth cost (task.REWARD_MODELS): "saturating" (c(y) = y / (1 + y) of the squared
+    # error over depth_error_scale) or "band" (task.band_cost: log + linear, not saturating,
+    # at the scale depth_band_scale of the settling band)
+    reward_model: str = "saturating"
+    depth_band_scale: float = 0.2  # [m] the band cost's log scale (the 0.2 m settling band)
+    # "none" or "integral": one more observation float, the agent's integral of its
+    # observed coordinated depth error (conditional integration; task.integrate_memory)
+    observation_memory: str = "none"
     max_depth: float = 100.0  # [m] terminate when any z > max_depth
     max_pitch: float = math.radians(45.0)  # [rad] terminate when any |theta| > max_pitch
     message_dim: int = MESSAGE_DIM  # M floats broadcast per vehicle per step (0 allowed)
@@ -235,6 +243,14 @@ class EnvConfig:
         setf(self, "pitch_error_scale", finite("pitch_error_scale", self.pitch_error_scale,
                                                 low=0.0, low_open=True, unit="rad"))
         setf(self, "team_reward", finite("team_reward", self.team_reward, low=0.0, high=1.0))
+        if self.reward_model not in REWARD_MODELS:
+            raise ValueError(f"reward_model: must be one of {list(REWARD_MODELS)}, got "
+                             f"{self.reward_model!r}")
+        setf(self, "depth_band_scale", finite("depth_band_scale", self.depth_band_scale,
+                                               low=0.0, low_open=True, unit="m"))
+        if self.observation_memory not in OBSERVATION_MEMORIES:
+            raise ValueError(f"observation_memory: must be one of {list(OBSERVATION_MEMORIES)}, "
+                             f"got {self.observation_memory!r}")
         setf(self, "along_track_spacing", finite("along_track_spacing",
                                                   self.along_track_spacing, low=0.0, unit="m"))
         if self.initial_speed is not None:

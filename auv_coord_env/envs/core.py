@@ -64,6 +64,8 @@ from .task import (
     ROW_Z_TILDE,
     ObservationLayout,
     TaskParams,
+    integrate_memory,
+    observed_depth_error,
     termination_codes,
     write_rewards,
 )
@@ -145,7 +147,8 @@ class FleetCore:
             self.slots = self.network.slots
         else:
             self.slots = SlotTable.from_graph(self.graph, config.n_slots)
-        self.layout = ObservationLayout(self.slots.n_slots, config.message_dim)
+        self.layout = ObservationLayout(self.slots.n_slots, config.message_dim,
+                                        int(config.observation_memory == "integral"))
         self.message_dim = M = config.message_dim
         self.action_dim = 1 + M
         self.dt = config.control_dt
@@ -177,8 +180,10 @@ class FleetCore:
             max_depth=config.max_depth, max_pitch=config.max_pitch,
             depth_error_scale=config.depth_error_scale,
             pitch_error_scale=config.pitch_error_scale, weights=config.reward_weights,
-            team=config.team_reward,
+            team=config.team_reward, reward_model=config.reward_model,
+            depth_band=config.depth_band_scale,
         )
+        self._leader = self.graph.leader_connected.astype(bool)  # (N,) for the team term
 
         # faults: nothing of them exists when they are off (the ideal fast path)
         dist = config.disturbances
@@ -202,6 +207,8 @@ class FleetCore:
         self.rudder = np.zeros((B, N))
         self.message = np.zeros((B, N, M))
         self.steps = np.zeros(B, dtype=np.int64)
+        # the ``integral`` observation memory (B, N) [m s] (task.integrate_memory)
+        self.memory = np.zeros((B, N)) if self.layout.memory else None
         self._initialised = False
         self._action_shape = (B, N, self.action_dim)
         self.fused: FusedStep | None = None
@@ -222,6 +229,7 @@ class FleetCore:
                 leader_connected=self.leader_connected, rudder_limit=self.rudder_limit,
                 schedule=self.schedule, params=self.task, dt=self.dt, substeps=self.substeps,
                 n_worlds=self.n_worlds, message_dim=self.message_dim,
+                memory=self.layout.memory,
             )
         self.backend_used = used
         return used
@@ -317,6 +325,8 @@ class FleetCore:
             self.rudder[m] = 0.0
             self.message[m] = 0.0
             self.steps[m] = 0
+            if self.memory is not None:
+                self.memory[m] = 0.0
             if self.disturbances is not None:
                 assert rng is not None
                 self.disturbances.reset(rng, (self.n_worlds, self.n_vehicles),
@@ -387,17 +397,26 @@ class FleetCore:
                 f"({self.n_worlds}, {self.n_vehicles}, {self.action_dim}), got {a.shape}"
             )
         if self.fused is not None:
+            extended = self.task.extended
+            before = self.rudder.copy() if extended else None
             res, n_bad = self.fused.step(
                 self.x, self.rudder, self.message, self.steps,
                 a if a.flags.c_contiguous else np.ascontiguousarray(a), self.plant,
                 check_finite)
             if n_bad and check_finite:  # nothing was changed
                 raise NonFiniteActions(a)
+            if extended:  # the kernel has the v0 terms only: the task layer's reward
+                assert before is not None
+                with np.errstate(over="ignore", invalid="ignore"):
+                    self._rewards(res, before)
+            if self.memory is not None:
+                self._step_memory(res)
             return res
         if check_finite and not np.isfinite(a).all():
             raise NonFiniteActions(a)
         a = np.clip(a, -1.0, 1.0)
         command = a[..., 0] * self.rudder_limit
+        before = self.rudder.copy()
         # the state arrays are advanced in place on both paths (the fused kernel's way)
         self.message[...] = a[..., 1:]
         # The plant is time invariant (t is only part of the common signature), so
@@ -420,8 +439,35 @@ class FleetCore:
             res.reason[:] = reason
             res.done[0] = terminated = reason != 0
             res.done[1] = (self.steps >= self.episode_steps) & ~terminated
-            write_rewards(res.table, self.task, self.rudder / self.rudder_limit, terminated)
+            self._rewards(res, before)
+        if self.memory is not None:
+            self._step_memory(res)
         return res
+
+    def _rewards(self, res: StepResult, before: np.ndarray) -> None:
+        """The reward rows of ``res`` (:func:`~.task.write_rewards`, true states);
+        ``before`` (B, N) the actual rudder at the start of the step."""
+        zd = self.desired()[0]
+        write_rewards(res.table, self.task, self.rudder / self.rudder_limit, res.done[0],
+                      depth_error=self.x[..., Z] - zd[:, None], leader=self._leader,
+                      rudder_change=(self.rudder - before) / self.rudder_limit)
+
+    def _step_memory(self, res: StepResult) -> None:
+        """Advance the ``integral`` memory by the step's observed error; write it into
+        ``res.obs`` (both backends: the kernels leave that column to this)."""
+        assert self.memory is not None
+        with np.errstate(invalid="ignore"):
+            integrate_memory(self.memory, observed_depth_error(self.layout, res.obs), self.dt)
+        res.obs[..., self.layout.memory_index] = self.memory
+
+    def _write_memory(self, obs: np.ndarray, worlds: np.ndarray | None = None) -> None:
+        """Write the current memory into ``obs`` (of all worlds, or of ``worlds``)."""
+        if self.memory is None:
+            return
+        if worlds is None:
+            obs[..., self.layout.memory_index] = self.memory
+        else:
+            obs[worlds, :, self.layout.memory_index] = self.memory[worlds]
 
     def reset_into(self, result: StepResult, rng: np.random.Generator | None,
                    mask: np.ndarray) -> None:
@@ -436,8 +482,10 @@ class FleetCore:
             return
         m = np.asarray(mask, dtype=bool)
         self._reset_state(rng, m)
+        idx = np.flatnonzero(m)
         self.fused.observe_into(self.x, np.ascontiguousarray(self.message), self.steps,
-                                np.flatnonzero(m), result)
+                                idx, result)
+        self._write_memory(result.obs, idx)
 
     def _disturbed_plant_step(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The plant step with actuator delay, external forces and the water velocity
@@ -500,12 +548,15 @@ class FleetCore:
         advance the network); without, it is computed from the current state.
         """
         if self.fused is not None:
-            return self.fused.observe(np.ascontiguousarray(self.x),
-                                      np.ascontiguousarray(self.message), self.steps)
+            res = self.fused.observe(np.ascontiguousarray(self.x),
+                                     np.ascontiguousarray(self.message), self.steps)
+            self._write_memory(res.obs)
+            return res
         with np.errstate(over="ignore", invalid="ignore"):
             res = self._snapshot()
         if self._kept_obs:
             res.obs = res.obs.copy()
+        self._write_memory(res.obs)
         return res
 
     def _snapshot(self) -> StepResult:

@@ -148,13 +148,16 @@ class FusedStep:
     def __init__(self, *, plant: PlantCoefficients, slots: SlotTable, edges: EdgeList,
                  leader_connected: np.ndarray, rudder_limit: np.ndarray,
                  schedule: np.ndarray, params: T.TaskParams, dt: float, substeps: int,
-                 n_worlds: int, message_dim: int, parallel: bool | None = None) -> None:
+                 n_worlds: int, message_dim: int, parallel: bool | None = None,
+                 memory: int = 0) -> None:
         if not NUMBA_AVAILABLE:  # pragma: no cover - guarded by resolve_backend
             raise ImportError("FusedStep needs numba")
         N = slots.source.shape[0]
         B = int(n_worlds)
         self.n_worlds, self.n_vehicles = B, N
-        self.obs_dim = T.ObservationLayout(slots.n_slots, message_dim).obs_dim
+        # with ``memory`` the last observation column is left to the core (it keeps the
+        # integral; FleetCore._step_memory), as is the reward when ``params.extended``
+        self.obs_dim = T.ObservationLayout(slots.n_slots, message_dim, memory).obs_dim
         self.params = plant
         self._packed = pack(plant, (B, N))
         self.src = np.ascontiguousarray(slots.source, dtype=np.int64)  # (N, K), -1 padding
@@ -510,6 +513,9 @@ if NUMBA_AVAILABLE:
             table[T.ROW_TERM_PITCH, b, j] = tp
             table[T.ROW_TERM_EFFORT, b, j] = te
             table[T.ROW_TERM_TERMINATION, b, j] = wt
+            # the band reward's terms: computed by the core (task.write_rewards) when on
+            table[T.ROW_TERM_TEAM_DEPTH, b, j] = 0.0
+            table[T.ROW_TERM_RUDDER_RATE, b, j] = 0.0
             ind = td + tp + te + wt
             table[T.ROW_INDIVIDUAL, b, j] = ind
             total += ind

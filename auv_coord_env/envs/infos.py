@@ -19,7 +19,7 @@ __all__ = ["agent_infos", "fleet_info"]
 # The per-agent floats of one world, in the order agent_infos reads them: the reward
 # terms then z_tilde and the pitch error (the table's rows from the first term on).
 _INFO_ROWS = slice(ROW_TERM_DEPTH, None)
-assert len(REWARD_TERMS) == 4  # the dict literal below names them
+assert len(REWARD_TERMS) == 6  # the dict literal below names them
 
 
 def agent_infos(res: StepResult, world: int = 0) -> list[dict]:
@@ -44,10 +44,11 @@ def agent_infos(res: StepResult, world: int = 0) -> list[dict]:
             "t": t,
             "z_tilde": zt,
             "pitch_error": pe,
-            "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f},
+            "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f,
+                             "team_depth": td, "rudder_rate": rr},
             "termination_reason": reason,
         }
-        for d, p, e, f, zt, pe in rows
+        for d, p, e, f, td, rr, zt, pe in rows
     ]
     if res.disconnected is not None and res.isolated is not None:
         disc, iso = res.disconnected[world].tolist(), res.isolated[world].tolist()

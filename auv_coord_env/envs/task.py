@@ -18,22 +18,30 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from ..comms import Inbox
+from ..control.depth_loop import coordinated_depth_reference
 from ..control.smc import OwnMeasurements
 from ..dynamics.plant import THETA, Q, U, W, Z
 
 __all__ = [
+    "MEMORY_LIMIT",
+    "MEMORY_ZONE",
+    "OBSERVATION_MEMORIES",
     "RESULT_ROWS",
+    "REWARD_MODELS",
     "REWARD_TERMS",
     "TERMINATION_REASONS",
     "ObservationLayout",
     "RewardWeights",
     "TaskParams",
     "Termination",
+    "band_cost",
+    "integrate_memory",
+    "observed_depth_error",
     "saturating_cost",
     "termination_codes",
     "write_rewards",
@@ -85,8 +93,13 @@ assert len(TERMINATION_REASONS) == Termination.NON_FINITE + 1
 
 
 # ----------------------------------------------------------------------- reward
-#: Names of the reward terms, in the order they are reported.
-REWARD_TERMS: tuple[str, ...] = ("depth", "pitch", "effort", "termination")
+#: Names of the reward terms, in the order they are reported.  ``team_depth`` and
+#: ``rudder_rate`` (added with the ``band`` reward, issue 11) are 0 unless their
+#: weights are set.
+REWARD_TERMS: tuple[str, ...] = ("depth", "pitch", "effort", "termination", "team_depth",
+                                 "rudder_rate")
+#: Values of the config key ``reward_model``: the cost of the depth terms.
+REWARD_MODELS: tuple[str, ...] = ("saturating", "band")
 
 # Rows of the result table (StepResult.table, each (B, N)): the reward after team
 # mixing, the individual reward, the signed weighted terms (REWARD_TERMS order) and the
@@ -97,13 +110,20 @@ ROW_TERM_DEPTH = 2
 ROW_TERM_PITCH = 3
 ROW_TERM_EFFORT = 4
 ROW_TERM_TERMINATION = 5
-ROW_Z_TILDE = 6
-ROW_PITCH_ERROR = 7
+ROW_TERM_TEAM_DEPTH = 6
+ROW_TERM_RUDDER_RATE = 7
+ROW_Z_TILDE = 8
+ROW_PITCH_ERROR = 9
 #: Row names of the result table.
 RESULT_ROWS: tuple[str, ...] = ("reward", "individual", *REWARD_TERMS, "z_tilde",
                                 "pitch_error")
+assert RESULT_ROWS.index("z_tilde") == ROW_Z_TILDE
 #: Rows zeroed by a reset (the outcome of the step; the errors are the new state's).
-ROWS_OUTCOME_END = ROW_TERM_TERMINATION + 1
+ROWS_OUTCOME_END = ROW_TERM_RUDDER_RATE + 1
+
+#: Cap of :func:`band_cost` (reached only at ~40 depth scales or by a NaN of a
+#: diverged world, which terminates): keeps a step cost finite.
+BAND_COST_CAP = 10.0
 
 
 def saturating_cost(y: float) -> float:
@@ -114,6 +134,22 @@ def saturating_cost(y: float) -> float:
     the numpy path calls it on arrays, the fused kernel on scalars (jitted).
     """
     return np.fmin(1.0 - 1.0 / (1.0 + y), 1.0)
+
+
+def band_cost(e: np.ndarray | float, band: float, scale: float) -> np.ndarray:
+    """Non-saturating depth cost of an error ``e`` [m] (the ``band`` reward model).
+
+    ``c(e) = (log(1 + |e| / band) + |e| / scale) / (log(1 + scale / band) + 1)``,
+    capped at :data:`BAND_COST_CAP` (a NaN costs the cap).  ``band`` is the benchmark's
+    settling band (0.2 m): the log part has slope ``1 / band`` at 0, so an offset of a
+    few band widths is far from free (c(1 m) = 0.47 where the saturating cost of the
+    5 m scale gives 0.04); the linear part keeps a gradient at large errors, where the
+    log flattens.  Normalised so that ``c(scale) = 1`` (a step at the depth scale costs
+    as much as the saturating cost's ceiling), so the weights keep their meaning.
+    """
+    a = np.abs(e)
+    return np.fmin((np.log1p(a / band) + a / scale) / (math.log1p(scale / band) + 1.0),
+                   BAND_COST_CAP)
 
 
 def _finite(name: str, value: object, low: float = 0.0) -> float:
@@ -134,12 +170,22 @@ class RewardWeights:
     ends the episode early.  The default 200 exceeds the discounted worst-case cost of
     carrying on, (1 + 0.25 + 0.05) / (1 - 0.99) = 130, so that for discount factors up
     to about 0.993 crashing never pays.
+
+    ``team_depth`` (default 0: off) weighs the team term, the mean depth cost of the
+    absolute errors ``z_j - z_d`` of the leader-aware vehicles (a*_j0 > 0), given to
+    every vehicle: the coordinated errors alone are zero for a fleet that agrees on a
+    wrong depth, only the vehicles that hear v0 see the offset, and this term carries it
+    to all.  ``rudder_rate`` (default 0: off) weighs ``|delta_k - delta_{k-1}| /
+    delta_max`` (in [0, 2]), the per-step share of the rudder's total variation that
+    the benchmark reports: it makes a chattering rudder cost.
     """
 
     depth: float = 1.0
     pitch: float = 0.25
     effort: float = 0.05
     termination: float = 200.0
+    team_depth: float = 0.0
+    rudder_rate: float = 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -174,8 +220,10 @@ class TaskParams:
 
     ``max_depth`` [m] and ``max_pitch`` [rad]: termination limits; ``depth_error_scale``
     [m] and ``pitch_error_scale`` [rad]: normalisation of the coordinated errors in the
-    reward; ``weights``; ``team``: the team mix ``r_i <- (1 - team) r_i + team mean_j r_j``.
-    Built by :class:`~.core.FleetCore` from the validated config.
+    reward; ``weights``; ``team``: the team mix ``r_i <- (1 - team) r_i + team mean_j r_j``;
+    ``reward_model``: one of :data:`REWARD_MODELS` (the cost of the depth terms:
+    :func:`saturating_cost` of ``(e / depth_error_scale)^2`` or :func:`band_cost` with
+    ``depth_band`` [m]).  Built by :class:`~.core.FleetCore` from the validated config.
     """
 
     max_depth: float
@@ -184,6 +232,24 @@ class TaskParams:
     pitch_error_scale: float
     weights: RewardWeights
     team: float
+    reward_model: str = "saturating"
+    depth_band: float = 0.2
+
+    @property
+    def extended(self) -> bool:
+        """True when the reward uses more than the fused kernel's terms: the band cost or
+        a non-zero ``team_depth`` / ``rudder_rate`` weight (then both backends compute
+        the reward with :func:`write_rewards`)."""
+        w = self.weights
+        return self.reward_model != "saturating" or w.team_depth != 0.0 \
+            or w.rudder_rate != 0.0
+
+    def depth_cost(self, e: np.ndarray) -> np.ndarray:
+        """The step cost of depth errors ``e`` [m] under :attr:`reward_model`."""
+        if self.reward_model == "band":
+            return band_cost(e, self.depth_band, self.depth_error_scale)
+        y: Any = np.square(e / self.depth_error_scale)  # saturating_cost is typed for scalars
+        return np.asarray(saturating_cost(y))
 
 
 def termination_codes(x: np.ndarray, params: TaskParams) -> np.ndarray:
@@ -200,32 +266,89 @@ def termination_codes(x: np.ndarray, params: TaskParams) -> np.ndarray:
 
 
 def write_rewards(table: np.ndarray, params: TaskParams, rudder_ratio: np.ndarray,
-                  terminated: np.ndarray) -> None:
+                  terminated: np.ndarray, *, depth_error: np.ndarray | None = None,
+                  leader: np.ndarray | None = None,
+                  rudder_change: np.ndarray | None = None) -> None:
     """Fill the reward rows of a result ``table`` (len(RESULT_ROWS), B, N) in place.
 
     Reads the coordinated errors from the rows ``ROW_Z_TILDE`` / ``ROW_PITCH_ERROR``
     (true states); ``rudder_ratio`` (B, N): actual rudder / rudder limit; ``terminated``
-    (B,) bool.  Per agent: ``-w_depth c((z_tilde / depth_scale)^2) - w_pitch c((e /
-    pitch_scale)^2) - w_effort ratio^2 - w_termination [terminated]`` with ``c`` =
-    :func:`saturating_cost`; then the team mix.
+    (B,) bool.  Per agent: ``-w_depth c_z(z_tilde) - w_pitch c((e / pitch_scale)^2) -
+    w_effort ratio^2 - w_termination [terminated] - w_team_depth mean_{j leader-aware}
+    c_z(z_j - z_d) - w_rudder_rate |rudder_change|`` with ``c`` = :func:`saturating_cost`
+    and ``c_z`` = :meth:`TaskParams.depth_cost`; then the team mix.
+
+    The last two terms need (when their weights are not 0) ``depth_error`` (B, N): the
+    true ``z - z_d`` [m]; ``leader`` (N,) bool: the vehicles that hear v0 in the nominal
+    graph; ``rudder_change`` (B, N): ``(delta_k - delta_{k-1}) / delta_max`` of the
+    actual rudder over the step.
     """
     w = params.weights
-    yz = np.square(table[ROW_Z_TILDE] / params.depth_error_scale)
     yp = np.square(table[ROW_PITCH_ERROR] / params.pitch_error_scale)
     # + 0.0: no -0.0 in a reward
-    table[ROW_TERM_DEPTH] = -w.depth * saturating_cost(yz) + 0.0
+    table[ROW_TERM_DEPTH] = -w.depth * params.depth_cost(table[ROW_Z_TILDE]) + 0.0
     table[ROW_TERM_PITCH] = -w.pitch * saturating_cost(yp) + 0.0
     table[ROW_TERM_EFFORT] = -w.effort * np.square(rudder_ratio) + 0.0
     table[ROW_TERM_TERMINATION] = (-w.termination * terminated + 0.0)[:, None]
+    if w.team_depth != 0.0:
+        if depth_error is None or leader is None:
+            raise ValueError("write_rewards: team_depth needs depth_error and leader")
+        cost = params.depth_cost(depth_error[:, np.asarray(leader, dtype=bool)])
+        table[ROW_TERM_TEAM_DEPTH] = (-w.team_depth * cost.mean(axis=-1) + 0.0)[:, None]
+    else:
+        table[ROW_TERM_TEAM_DEPTH] = 0.0
+    if w.rudder_rate != 0.0:
+        if rudder_change is None:
+            raise ValueError("write_rewards: rudder_rate needs rudder_change")
+        # a NaN rudder (a diverged world, which terminates) costs the largest change, 2
+        table[ROW_TERM_RUDDER_RATE] = -w.rudder_rate * np.fmin(np.abs(rudder_change), 2.0) \
+            + 0.0
+    else:
+        table[ROW_TERM_RUDDER_RATE] = 0.0
     ind = table[ROW_INDIVIDUAL]
     np.add(table[ROW_TERM_DEPTH], table[ROW_TERM_PITCH], out=ind)
     ind += table[ROW_TERM_EFFORT]
     ind += table[ROW_TERM_TERMINATION]
+    ind += table[ROW_TERM_TEAM_DEPTH]
+    ind += table[ROW_TERM_RUDDER_RATE]
     if params.team == 0.0:
         table[ROW_REWARD] = ind
     else:
         team = ind.mean(axis=-1, keepdims=True)
         table[ROW_REWARD] = (1.0 - params.team) * ind + params.team * team
+
+
+# ---------------------------------------------------------------------- memory
+#: Values of the config key ``observation_memory``.
+OBSERVATION_MEMORIES: tuple[str, ...] = ("none", "integral")
+#: Conditional integration of the memory: the integral holds while the observed
+#: coordinated error exceeds this [m] (the PID's ``integral_zone``: far from the set
+#: point integrating only stores overshoot).
+MEMORY_ZONE = 1.0
+#: Clamp of the memory [m s] (anti-windup; ~1.5x what the PID's integral limit
+#: 0.1 m/s is at its gain k_i, so the clamp is not what limits a teacher's integral).
+MEMORY_LIMIT = 50.0
+
+
+def observed_depth_error(layout: ObservationLayout, obs: np.ndarray) -> np.ndarray:
+    """The coordinated depth error ``z_i - sum_j a_ij z_j`` (eq. (15)) each agent computes
+    from its own observation (measured depth, leader block, slots), shape obs.shape[:-1].
+
+    What the ``integral`` memory integrates: the agent's own view, faults included
+    (delayed, lost or noisy data), not the true state of the reward.
+    """
+    z_ref, _ = coordinated_depth_reference(layout.inbox(obs))
+    return np.asarray(obs[..., OBS_DEPTH]) - z_ref
+
+
+def integrate_memory(memory: np.ndarray, error: np.ndarray, dt: float) -> np.ndarray:
+    """One step of the ``integral`` memory, in place: ``I += dt e`` where ``|e| <=``
+    :data:`MEMORY_ZONE` (conditional integration), then ``|I| <=`` :data:`MEMORY_LIMIT`.
+    A non-finite error (a diverged world) leaves ``I`` unchanged."""
+    ok = np.abs(error) <= MEMORY_ZONE  # False for NaN
+    memory += np.where(ok, dt * np.where(ok, error, 0.0), 0.0)
+    np.clip(memory, -MEMORY_LIMIT, MEMORY_LIMIT, out=memory)
+    return memory
 
 
 # ------------------------------------------------------------------ the layout
@@ -257,9 +380,14 @@ class ObservationLayout:
     9 + k*S + 5             slot k: neighbour pitch theta_j             rad      (-inf, inf)
     9 + k*S + 6             slot k: neighbour pitch rate q_j            rad/s    (-inf, inf)
     9 + k*S + 7 + m         slot k: message float m of neighbour j      --       [-1, 1]
+    9 + K*S                 integral memory (only with ``memory=1``)    m s      [-50, 50]
     ======================  ==========================================  =======  ==========
 
-    ``S = 7 + M`` is :attr:`slot_dim`, ``obs_dim = 9 + K * S``.  Invalid
+    ``S = 7 + M`` is :attr:`slot_dim`, ``obs_dim = 9 + K * S + memory``.  The memory
+    (config key ``observation_memory: integral``, issue 11) is the agent's integral of
+    its observed coordinated depth error (:func:`observed_depth_error`, conditional
+    integration: :func:`integrate_memory`), 0 at reset; it is the last index,
+    :attr:`memory_index`, so every other index is the same with or without it.  Invalid
     (padding) slots are all zero.  Slot k of vehicle i always holds the same
     sender (its k-th follower in-neighbour in increasing index order).
     The indices are the module constants ``OBS_*`` and ``SLOT_*``.
@@ -267,6 +395,7 @@ class ObservationLayout:
 
     n_slots: int  # K
     message_dim: int  # M
+    memory: int = 0  # number of memory floats (0, or 1: the integral)
 
     # own sensors
     DEPTH: ClassVar[int] = OBS_DEPTH
@@ -302,7 +431,7 @@ class ObservationLayout:
     )
 
     def __post_init__(self) -> None:
-        for name in ("n_slots", "message_dim"):
+        for name in ("n_slots", "message_dim", "memory"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
                 raise ValueError(f"{name}: must be an integer >= 0, got {v!r}")
@@ -314,13 +443,20 @@ class ObservationLayout:
 
     @property
     def obs_dim(self) -> int:
-        """9 + K * S."""
-        return self.SLOTS_START + self.n_slots * self.slot_dim
+        """9 + K * S + memory."""
+        return self.SLOTS_START + self.n_slots * self.slot_dim + self.memory
+
+    @property
+    def memory_index(self) -> int:
+        """Index of the ``integral`` memory (the last one); IndexError without memory."""
+        if not self.memory:
+            raise IndexError("memory_index: this layout has no memory (memory=0)")
+        return self.obs_dim - 1
 
     @property
     def slots(self) -> slice:
         """All neighbour slots, ``obs[..., layout.slots]`` has K * S entries."""
-        return slice(self.SLOTS_START, self.obs_dim)
+        return slice(self.SLOTS_START, self.SLOTS_START + self.n_slots * self.slot_dim)
 
     def slot(self, k: int) -> slice:
         """Slot ``k`` (0-based): ``obs[..., layout.slot(k)]`` has S entries."""
@@ -346,7 +482,7 @@ class ObservationLayout:
         per_slot = self.SLOT_NAMES + tuple(f"message{m}" for m in range(self.message_dim))
         return self.OWN_NAMES + tuple(
             f"slot{k}.{n}" for k in range(self.n_slots) for n in per_slot
-        )
+        ) + ("integral",) * self.memory
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(low, high), each shape (obs_dim,), float64, as in the class table."""
@@ -358,6 +494,8 @@ class ObservationLayout:
         s[1, :, self.SLOT_VALID] = s[1, :, self.SLOT_WEIGHT] = 1.0
         s[0, :, self.SLOT_MESSAGE:] = -1.0
         s[1, :, self.SLOT_MESSAGE:] = 1.0
+        if self.memory:
+            both[:, self.memory_index] = (-MEMORY_LIMIT, MEMORY_LIMIT)
         return both[0].copy(), both[1].copy()
 
     # ------------------------------------------------------------ encoding
@@ -390,6 +528,8 @@ class ObservationLayout:
             s[..., SLOT_PITCH] = inbox.pitch
             s[..., SLOT_PITCH_RATE] = inbox.pitch_rate
             s[..., SLOT_MESSAGE:] = inbox.message
+        if self.memory:
+            obs[..., self.memory_index] = 0.0  # the core writes its integral here
         if not np.isfinite(obs).all():
             np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
         return obs
