@@ -2,7 +2,7 @@
 # auv_coord_env.rl.randomisation.DomainRandomisation.from_yaml("configs/dr_fleet.yaml").
 # Every episode draws, from the one training generator and in this order: N, the graph
 # kind and its seed (redrawn until no vehicle hears more than n_slots followers), the
-# initial depths, then for each fault family (in the order below) whether it is on and
+# initial depths range, the desired-depth schedule, then for each fault family (in the order below) whether it is on and
 # its magnitudes.  Ranges are [low, high], drawn uniformly (integers: both ends included).
 
 n_vehicles: [2, 10]
@@ -12,6 +12,10 @@ extra_edges: [1, 6]         # cycles: follower links added to the tree (they may
 n_slots: 3                  # K: every drawn graph has in-degree <= K (the policy's input)
 initial_depth_range: [2.0, 38.0]   # [m] drawn per vehicle at every reset
 fault_probability: 0.5      # each family below is on in an episode with this probability
+desired_depths:             # z_d schedules, one drawn per episode: a hold, a descent, an ascent
+  - 20.0
+  - [[0.0, 20.0], [150.0, 20.0], [200.0, 25.0]]
+  - [[0.0, 20.0], [100.0, 20.0], [150.0, 15.0]]
 
 families:
   delay:                    # link_faults: packet latency
@@ -38,7 +42,6 @@ families:
 # every drawn config also gets these keys (the observation/reward options of issue 11)
 base:
   vehicle: paper
-  desired_depth: 20.0
   control_dt: 0.05
   substeps: 2
   episode_duration: 300.0

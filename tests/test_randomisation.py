@@ -47,6 +47,8 @@ def test_draws_stay_in_their_ranges(dr, draws):
         for k, v in dr.family_of(cfg).items():
             on[k] += v
     assert kinds == {"chain", "tree", "cycles"}
+    schedules = {tuple(c.desired_depth.depths) for c in draws}
+    assert schedules == {(20.0,), (20.0, 20.0, 25.0), (20.0, 20.0, 15.0)}
     # each family is on in some episodes and off in others (fault_probability 0.5)
     assert all(10 <= n <= 50 for n in on.values()), on
     assert {c.n_vehicles for c in draws} >= {2, 10}

@@ -7,7 +7,8 @@ the sequence of scenarios.  Per draw, in this order: N in ``n_vehicles``; the gr
 kind (``chain``, ``random_tree``, ``cycles``: a random tree with ``extra_edges`` more
 follower links, which may close cycles) with its seed and number of leader links,
 redrawn until no vehicle hears more than ``n_slots`` followers (so that the policy's
-input has the same K everywhere); then, for each fault family in ``FAMILIES`` order,
+input has the same K everywhere); the desired-depth schedule (one of
+``desired_depths``, uniformly); then, for each fault family in ``FAMILIES`` order,
 whether it is on (``fault_probability``) and its magnitudes.  The initial depths are
 not drawn here: the config's ``initial_depth_range`` makes the env draw them at every
 reset, from the env's generator.
@@ -64,7 +65,9 @@ def _range(name: str, value: object, *, integer: bool = False, low: float = -mat
 class DomainRandomisation:
     """The distribution of training scenarios (keys and meaning: ``configs/dr_fleet.yaml``).
 
-    Ranges are ``(low, high)``, uniform (integers: both ends included); ``families``
+    Ranges are ``(low, high)``, uniform (integers: both ends included);
+    ``desired_depths``: the z_d schedules (config ``desired_depth`` values) drawn from;
+    ``families``
     maps a name of :data:`FAMILIES` to its ranges (``mismatch``: two numbers, the
     relative error on M_uw, M_uq, M_uud and the x_G bound [m]); ``base``: config keys
     every drawn config gets.  Validated at construction (errors name the key).
@@ -77,6 +80,7 @@ class DomainRandomisation:
     n_slots: int = 3
     initial_depth_range: tuple[float, float] = (2.0, 38.0)
     fault_probability: float = 0.5
+    desired_depths: tuple[Any, ...] = (20.0,)
     families: Mapping[str, Any] = field(default_factory=dict)
     base: Mapping[str, Any] = field(default_factory=dict)
 
@@ -115,6 +119,10 @@ class DomainRandomisation:
                                         low=-math.inf if name == "current" else 0.0)
                               for k in FAMILIES[name]}
         setf(self, "families", fams)
+        if not isinstance(self.desired_depths, (list, tuple)) or not self.desired_depths:
+            raise ValueError(f"desired_depths: a non-empty list of schedules, got "
+                             f"{self.desired_depths!r}")
+        setf(self, "desired_depths", tuple(self.desired_depths))
         setf(self, "base", dict(self.base))
         self.draw(np.random.default_rng(0))  # a bad base key fails here, not in training
 
@@ -144,7 +152,7 @@ class DomainRandomisation:
             **self.base, "n_vehicles": n, "n_slots": self.n_slots, "initial_depths": None,
             "initial_depth_range": list(self.initial_depth_range),
         }
-        for _ in range(_MAX_GRAPH_TRIES):
+        for _ in range(_MAX_GRAPH_TRIES):  # (the schedule is drawn after the graph)
             kind = self.graph_kinds[int(rng.integers(len(self.graph_kinds)))]
             if kind == "chain":
                 graph = "chain"
@@ -164,8 +172,9 @@ class DomainRandomisation:
         if cfg is None:
             raise RuntimeError(f"draw: no graph with in-degree <= n_slots={self.n_slots} in "
                                f"{_MAX_GRAPH_TRIES} tries")
+        zd = self.desired_depths[int(rng.integers(len(self.desired_depths)))]
         faults = self._draw_faults(rng)
-        return cfg.replace(**faults) if faults else cfg
+        return cfg.replace(desired_depth=zd, **faults)
 
     def _draw_faults(self, rng: np.random.Generator) -> dict[str, Any]:
         def u(name: str, key: str) -> Any:
