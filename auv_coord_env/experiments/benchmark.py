@@ -302,11 +302,26 @@ class PolicySpec:
         """The scenario's config as this policy flies it.
 
         A learned policy trained on a Gymnasium id (no message channel) gets
-        ``message_dim = 0``: messages carry no physics, so the episode is the same.
+        ``message_dim = 0``: messages carry no physics, so the episode is the same.  A
+        policy whose run config sets the observation keys ``n_slots``, ``message_dim`` or
+        ``observation_memory`` (the fleet policy of :mod:`auv_coord_env.rl.dagger`) gets
+        them too (a graph that needs more slots: :class:`NotApplicable`).
         """
-        if self.learned and self._learned is not None and self._learned.config is not None \
-                and not self._learned.config.multi_agent and config.message_dim != 0:
-            return config.replace(message_dim=0)
+        if self.learned and self._learned is not None and self._learned.config is not None:
+            tc = self._learned.config
+            # the observation keys the policy was trained with (a fixed n_slots, the
+            # memory: rl.dagger.OBSERVATION_KEYS); they change what the agents observe,
+            # not the physics
+            keys = {k: tc.env_kwargs[k] for k in ("n_slots", "message_dim",
+                                                  "observation_memory")
+                    if k in tc.env_kwargs and getattr(config, k) != tc.env_kwargs[k]}
+            if not tc.multi_agent and config.message_dim != 0:
+                keys["message_dim"] = 0
+            if keys:
+                try:
+                    return config.replace(**keys)
+                except ValueError as exc:  # e.g. the graph needs more slots than n_slots
+                    raise NotApplicable(f"{self.name}: {exc}") from None
         return config
 
     def bind(self, core: FleetCore, scenario: BenchmarkScenario) -> BoundPolicy:

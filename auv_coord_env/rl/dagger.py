@@ -1,0 +1,263 @@
+"""DAgger: a fleet policy cloned from the PID teacher over domain-randomised scenarios.
+
+This is imitation learning, not reinforcement learning: the student (an SB3 PPO
+actor-critic with the :class:`~.set_encoder.SlotSetExtractor`, saved as a normal SB3
+``model.zip`` so that :class:`~.policy.LearnedPolicy` and the benchmark load it) is
+regressed onto the rudder command of the cascaded PID autopilot
+(:class:`baselines.pid.PIDPolicy`), which acts from the same observation the student
+gets.  The reward of the env plays no part; the critic stays untrained (a PPO
+fine-tune could start from it).
+
+Per iteration ``i`` (Ross et al. 2011, DAgger):
+
+1. draw ``configs_per_iter`` scenarios from the :class:`~.randomisation.DomainRandomisation`
+   (every draw from the run's one generator);
+2. fly each with ``worlds`` worlds for the scenario's episode: the action is the
+   teacher's in a world with probability ``beta_i = beta_decay ** i`` (chosen per world
+   and episode; iteration 0 is pure teacher), else the student's; the teacher is
+   stepped on every observation either way (its integral follows the visited states);
+3. keep every ``subsample``-th step's (observation, teacher action) of the worlds not
+   yet terminated, append to the aggregated data set;
+4. fit the student's deterministic action (the Gaussian mean) to the teacher's action
+   by mean squared error on the whole aggregate (``epochs`` passes, Adam).
+
+Run: ``python -m auv_coord_env.rl.dagger --seed 0 --out runs/dagger_s0`` (options:
+``--help``).  Writes ``model.zip``, ``config.yaml`` (a :class:`~.config.TrainConfig`
+whose ``env_kwargs`` are the observation keys the benchmark gives the policy) and
+``dagger.json`` (settings, per-iteration losses and timings, the wall time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..envs.config import EnvConfig
+from ..envs.core import FleetCore
+from .randomisation import DomainRandomisation
+
+__all__ = ["DaggerSettings", "OBSERVATION_KEYS", "Student", "train_dagger"]
+
+#: The config keys that fix the observation a policy was trained on: the benchmark
+#: applies them (from ``config.yaml``'s ``env_kwargs``) to every scenario it flies.
+OBSERVATION_KEYS = ("n_slots", "message_dim", "observation_memory")
+
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass(frozen=True)
+class DaggerSettings:
+    """The settings of one :func:`train_dagger` run (defaults: the shipped policy's)."""
+
+    seed: int = 0
+    randomisation: str = str(_ROOT / "configs" / "dr_fleet.yaml")
+    iterations: int = 4
+    configs_per_iter: int = 3
+    worlds: int = 32  # a step costs about the same for 2 or 32 worlds (measured)
+    episode_duration: float = 160.0  # the transient, a hold, most of the schedules' ramps
+    subsample: int = 20
+    beta_decay: float = 0.5
+    epochs: int = 4
+    batch_size: int = 512
+    learning_rate: float = 1e-3
+    own_sizes: tuple[int, ...] = (64, 64)
+    slot_sizes: tuple[int, ...] = (32, 32)
+    net_arch: tuple[int, ...] = (64, 64)
+    randomise: bool = True  # False: every episode is the base config on the paper graph
+    base_overrides: dict[str, Any] = field(default_factory=dict)
+
+
+class Student:
+    """The student: an SB3 PPO whose actor is trained by regression."""
+
+    def __init__(self, config: EnvConfig, settings: DaggerSettings) -> None:
+        import torch
+        from stable_baselines3 import PPO
+
+        from .set_encoder import SlotSetExtractor
+        from .vec_env import SharedPolicyVecEnv
+
+        torch.manual_seed(settings.seed)
+        env = SharedPolicyVecEnv(1, config=config)
+        kw = SlotSetExtractor.kwargs_for(env.layout, own_sizes=settings.own_sizes,
+                                         slot_sizes=settings.slot_sizes)
+        kw["net_arch"] = {"pi": list(settings.net_arch), "vf": list(settings.net_arch)}
+        kw["log_std_init"] = -2.0
+        self.model = PPO("MlpPolicy", env, policy_kwargs=kw, seed=settings.seed,
+                         device="cpu", verbose=0)
+        self.policy = self.model.policy
+        self.torch = torch
+        self.optim = torch.optim.Adam(
+            [p for n, p in self.policy.named_parameters()
+             if not n.startswith(("value_net", "mlp_extractor.value_net", "log_std"))],
+            lr=settings.learning_rate)
+
+    def mean(self, obs: Any) -> Any:
+        """The deterministic action (Gaussian mean) of a float32 tensor batch."""
+        p = self.policy
+        features = p.extract_features(obs, p.pi_features_extractor)
+        assert isinstance(features, self.torch.Tensor)  # one extractor (not the pi/vf pair)
+        return p.action_net(p.mlp_extractor.forward_actor(features))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (..., 1) of observations (..., obs_dim), clipped to [-1, 1]."""
+        t = self.torch
+        with t.no_grad():
+            x = t.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=t.float32)
+            a = self.mean(x).numpy().astype(np.float64)
+        return np.clip(a, -1.0, 1.0).reshape(obs.shape[:-1] + (1,))
+
+    def fit(self, obs: np.ndarray, target: np.ndarray, epochs: int, batch_size: int,
+            rng: np.random.Generator) -> float:
+        """``epochs`` passes of MSE regression; returns the last epoch's mean loss."""
+        t = self.torch
+        X = t.as_tensor(obs, dtype=t.float32)
+        Y = t.as_tensor(target, dtype=t.float32)
+        n = X.shape[0]
+        last = float("nan")
+        self.policy.train()
+        for _ in range(epochs):
+            perm = t.as_tensor(rng.permutation(n))
+            total = 0.0
+            for s in range(0, n, batch_size):
+                idx = perm[s:s + batch_size]
+                loss = ((self.mean(X[idx]) - Y[idx]) ** 2).mean()
+                self.optim.zero_grad()
+                loss.backward()
+                self.optim.step()
+                total += float(loss.detach()) * len(idx)
+            last = total / n
+        self.policy.eval()
+        return last
+
+
+def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerSettings,
+         rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """One scenario's worlds under the DAgger mixture: (obs, teacher actions, stats)."""
+    from baselines import make_policy
+
+    W = settings.worlds
+    core = FleetCore(cfg, n_worlds=W)
+    teacher = make_policy("pid", core)
+    teacher.reset()
+    res = core.reset(rng)
+    use_teacher = rng.random(W) < beta if student is not None else np.ones(W, dtype=bool)
+    alive = np.ones(W, dtype=bool)
+    xs, ys = [], []
+    steps = core.episode_steps
+    for k in range(steps):
+        obs = res.obs
+        ta = np.clip(teacher(obs)[..., :1], -1.0, 1.0)
+        if k % settings.subsample == 0 and alive.any():
+            xs.append(obs[alive].reshape(-1, obs.shape[-1]))
+            ys.append(ta[alive].reshape(-1, 1))
+        if use_teacher.all() or student is None:
+            a = ta
+        else:
+            a = np.where(use_teacher[:, None, None], ta, student.act(obs))
+        res = core.step(a)
+        alive &= ~res.terminated
+        if not alive.any():
+            break
+    stats = {"n_vehicles": cfg.n_vehicles, "terminated_worlds": int((~alive).sum()),
+             "student_worlds": int((~use_teacher).sum())}
+    return np.concatenate(xs), np.concatenate(ys), stats
+
+
+def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dict[str, Any]:
+    """Run DAgger (module docstring); save to ``out`` if given; returns the log."""
+    import torch
+
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    rng = np.random.default_rng(settings.seed)
+    dr = DomainRandomisation.from_yaml(settings.randomisation)
+    base = {**dr.base, **settings.base_overrides,
+            "episode_duration": settings.episode_duration}
+    dr = DomainRandomisation(**{**{f: getattr(dr, f) for f in dr.__dataclass_fields__},
+                                "base": base})
+    fixed = EnvConfig.from_kwargs(preset="paper", n_slots=dr.n_slots,
+                                  **{k: v for k, v in base.items() if k != "vehicle"},
+                                  initial_depths=None,
+                                  initial_depth_range=list(dr.initial_depth_range))
+    student = Student(fixed, settings)
+    shape = student.model.observation_space.shape
+    assert shape is not None
+    X = np.empty((0, shape[0]), dtype=np.float32)
+    Y = np.empty((0, 1), dtype=np.float32)
+    log: dict[str, Any] = {"settings": asdict(settings), "iterations": []}
+    for it in range(settings.iterations):
+        t0 = time.perf_counter()
+        beta = settings.beta_decay ** it
+        stats = []
+        for _ in range(settings.configs_per_iter):
+            cfg = dr.draw(rng) if settings.randomise else fixed
+            x, y, st = _fly(cfg, None if it == 0 else student, beta, settings, rng)
+            X = np.concatenate([X, x.astype(np.float32)])
+            Y = np.concatenate([Y, y.astype(np.float32)])
+            stats.append(st)
+        t1 = time.perf_counter()
+        loss = student.fit(X, Y, settings.epochs, settings.batch_size, rng)
+        t2 = time.perf_counter()
+        entry = {"iteration": it, "beta": beta, "samples": int(X.shape[0]), "loss": loss,
+                 "rollout_s": round(t1 - t0, 1), "fit_s": round(t2 - t1, 1),
+                 "terminated_worlds": sum(s["terminated_worlds"] for s in stats),
+                 "n_vehicles": [s["n_vehicles"] for s in stats]}
+        log["iterations"].append(entry)
+        print(json.dumps(entry), flush=True)
+    log["wall_time_s"] = round(time.perf_counter() - start, 1)
+    log["machine"] = {"platform": platform.platform(), "cpu_count": os.cpu_count(),
+                      "torch_threads": torch.get_num_threads()}
+    if out is not None:
+        save(student, fixed, settings, log, Path(out))
+    return log
+
+
+def save(student: Student, config: EnvConfig, settings: DaggerSettings, log: dict[str, Any],
+         out: Path) -> None:
+    """``model.zip``, ``config.yaml`` (TrainConfig with the observation keys) and
+    ``dagger.json`` in ``out``."""
+    import yaml
+
+    out.mkdir(parents=True, exist_ok=True)
+    student.model.save(out / "model.zip")
+    env_kwargs = {k: getattr(config, k) for k in OBSERVATION_KEYS}
+    # n_timesteps 0: no RL step was taken (the actor is imitation-learned)
+    train_cfg = {"algo": "ppo", "env": "auv_coord_v0", "n_timesteps": 0, "normalize": None,
+                 "env_kwargs": env_kwargs}
+    (out / "config.yaml").write_text(yaml.safe_dump(train_cfg, sort_keys=False))
+    (out / "dagger.json").write_text(json.dumps(log, indent=1))
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:  # pragma: no cover - the run
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    d = DaggerSettings()
+    ap.add_argument("--seed", type=int, default=d.seed)
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--iterations", type=int, default=d.iterations)
+    ap.add_argument("--configs-per-iter", type=int, default=d.configs_per_iter)
+    ap.add_argument("--worlds", type=int, default=d.worlds)
+    ap.add_argument("--episode-duration", type=float, default=d.episode_duration)
+    ap.add_argument("--epochs", type=int, default=d.epochs)
+    ap.add_argument("--no-randomise", action="store_true",
+                    help="ablation: every episode is the paper graph without faults")
+    ap.add_argument("--memory", choices=("none", "integral"), default="integral",
+                    help="ablation: observation_memory")
+    a = ap.parse_args(argv)
+    s = DaggerSettings(seed=a.seed, iterations=a.iterations, configs_per_iter=a.configs_per_iter,
+                       worlds=a.worlds, episode_duration=a.episode_duration, epochs=a.epochs,
+                       randomise=not a.no_randomise,
+                       base_overrides={"observation_memory": a.memory})
+    return train_dagger(s, a.out)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,62 @@
+"""Evaluate policies on the issue-11 goal scenarios; print and save a compact table.
+
+``python benchmarks/fleet_eval.py --policies pid,asmc-bl,ppo:baselines/models/ppo_fleet
+--seed 0 --episodes 10 --out table.json``: the numbers of ``docs/training.md`` (seed 0 is
+the benchmark's; the shipped seed was chosen with ``--seed 1000``, validation episodes
+that share no seed with the benchmark's).  The same as ``auv-coord benchmark
+--episodes 10 --seed 0 --scenarios ...`` (it calls :func:`run_benchmark`), reduced to
+the goal columns: mean IAE, success, termination, rudder TV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from auv_coord_env.experiments.benchmark import run_benchmark
+
+GOAL_SCENARIOS = ("paper", "paper_uncertain", "paper_faults", "chain5_faults",
+                  "random_tree10_faults", "cycles20_faults")
+
+
+def evaluate(policies: str, scenarios: str, episodes: int, seed: int) -> dict:
+    t0 = time.perf_counter()
+    res = run_benchmark(policies, scenarios, episodes=episodes, seed=seed)
+    table: dict = {}
+    for r in res.rows:
+        d = table.setdefault(r["scenario"], {}).setdefault(r["policy"], {
+            "iae": [], "success": [], "terminated": [], "tv_deg": []})
+        d["iae"].append(r["depth_iae_m_s"])
+        d["success"].append(r["success"])
+        d["terminated"].append(r["terminated"])
+        d["tv_deg"].append(r["rudder_total_variation_deg"])
+    out = {sc: {p: {k: float(np.mean(v)) for k, v in d.items()} for p, d in pols.items()}
+           for sc, pols in table.items()}
+    return {"seed": seed, "episodes": episodes, "wall_s": round(time.perf_counter() - t0, 1),
+            "skipped": [list(s) for s in res.skipped] if hasattr(res, "skipped") else [],
+            "table": out}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--policies", required=True)
+    ap.add_argument("--scenarios", default=",".join(GOAL_SCENARIOS))
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args()
+    r = evaluate(a.policies, a.scenarios, a.episodes, a.seed)
+    for sc, pols in r["table"].items():
+        for p, m in pols.items():
+            print(f"{sc:22s} {p:40s} IAE {m['iae']:9.1f}  success {m['success']:.2f}  "
+                  f"term {m['terminated']:.2f}  TV {m['tv_deg']:8.1f}")
+    if a.out:
+        with open(a.out, "w") as fh:
+            json.dump(r, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
