@@ -41,6 +41,11 @@ def evaluate(policies: str, scenarios: str, episodes: int, seed: int) -> dict:
 
 
 def main() -> None:
+    import torch
+
+    # one thread: on a small shared machine torch's thread pool spins (measured: a
+    # forward pass of the fleet policy 46 ms wall with 2 threads under load)
+    torch.set_num_threads(1)
     ap = argparse.ArgumentParser()
     ap.add_argument("--policies", required=True)
     ap.add_argument("--scenarios", default=",".join(GOAL_SCENARIOS))
