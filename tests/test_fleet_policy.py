@@ -1,0 +1,89 @@
+"""The DAgger fleet policy: the trainer (a tiny run) and the shipped model
+``baselines/models/ppo_fleet`` (quick flights here; the full benchmark behind ``-m slow``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+from auv_coord_env.experiments.benchmark import (  # noqa: E402
+    resolve_policy,
+    resolve_scenario,
+    run_episodes,
+)
+from auv_coord_env.files import list_scenarios  # noqa: E402
+from auv_coord_env.rl.dagger import DaggerSettings, train_dagger  # noqa: E402
+from auv_coord_env.rl.policy import LearnedPolicy  # noqa: E402
+
+FLEET = Path(__file__).resolve().parents[1] / "baselines" / "models" / "ppo_fleet"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_torch_thread():
+    # torch's thread pool spins on a small shared machine (a forward pass of the fleet
+    # policy measured 46 ms wall with 2 threads under load, far below 1 ms with one)
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_a_tiny_dagger_run_saves_a_policy_the_benchmark_flies(tmp_path):
+    s = DaggerSettings(iterations=2, configs_per_iter=1, worlds=2, episode_duration=2.0,
+                       epochs=1, subsample=4)
+    log = train_dagger(s, tmp_path / "run")
+    its = log["iterations"]
+    assert [e["beta"] for e in its] == [1.0, 0.5]
+    assert its[1]["samples"] > its[0]["samples"] > 0 and np.isfinite(its[1]["loss"])
+    pol = LearnedPolicy.load(tmp_path / "run")
+    assert pol.config is not None and pol.config.env_kwargs == {
+        "n_slots": 3, "message_dim": 0, "observation_memory": "integral"}
+    spec = resolve_policy(f"ppo:{tmp_path / 'run'}")
+    sc = resolve_scenario("paper").with_duration(1.0)
+    cfg = spec.config_for(sc.config)
+    assert (cfg.n_slots, cfg.message_dim, cfg.observation_memory) == (3, 0, "integral")
+    assert cfg.comm_graph == sc.config.comm_graph  # the physics is the scenario's
+    eps = run_episodes(spec, sc, 2)
+    assert len(eps) == 2 and all(e.steps == 20 for e in eps)
+
+
+@pytest.fixture(scope="module")
+def fleet():
+    if not (FLEET / "model.zip").is_file():
+        pytest.fail(f"the shipped fleet model is missing: {FLEET}")
+    return resolve_policy(f"ppo:{FLEET}")
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_the_shipped_fleet_policy_flies_every_shipped_scenario(fleet, name):
+    sc = resolve_scenario(name).with_duration(15.0)
+    eps = run_episodes(fleet, sc, 2)
+    for e in eps:
+        assert e.termination_reason is None, (name, e.termination_reason)
+        assert e.steps == sc.config.n_steps
+        assert np.isfinite(e.depth).all()
+
+
+@pytest.mark.slow
+def test_the_shipped_fleet_policy_on_the_goal_scenarios():
+    """The goals measured in docs/training.md (``auv-coord benchmark --episodes 10
+    --seed 0``): no termination anywhere and depth IAE <= ASMC-bl's on every scenario."""
+    from auv_coord_env.experiments.benchmark import run_benchmark
+
+    scenarios = ("paper", "paper_uncertain", "paper_faults", "chain5_faults",
+                 "random_tree10_faults", "cycles20_faults")
+    res = run_benchmark(f"asmc-bl,ppo:{FLEET}", scenarios, episodes=10, seed=0)
+    for sc in scenarios:
+        rows = {p: [r for r in res.rows if r["scenario"] == sc and r["policy"] == p]
+                for p in ("asmc-bl", f"ppo:{FLEET}")}
+        mine, ref = rows[f"ppo:{FLEET}"], rows["asmc-bl"]
+        assert len(mine) == 10 and not any(r["terminated"] for r in mine), sc
+        assert np.mean([r["depth_iae_m_s"] for r in mine]) <= \
+            np.mean([r["depth_iae_m_s"] for r in ref]), sc
