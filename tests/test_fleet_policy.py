@@ -11,14 +11,14 @@ import pytest
 pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
-from auv_coord_env.experiments.benchmark import (  # noqa: E402
+from auv_coord_env.experiments.benchmark import (
     resolve_policy,
     resolve_scenario,
     run_episodes,
 )
-from auv_coord_env.files import list_scenarios  # noqa: E402
-from auv_coord_env.rl.dagger import DaggerSettings, train_dagger  # noqa: E402
-from auv_coord_env.rl.policy import LearnedPolicy  # noqa: E402
+from auv_coord_env.files import list_scenarios
+from auv_coord_env.rl.dagger import DaggerSettings, train_dagger
+from auv_coord_env.rl.policy import LearnedPolicy
 
 FLEET = Path(__file__).resolve().parents[1] / "baselines" / "models" / "ppo_fleet"
 
