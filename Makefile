@@ -15,7 +15,8 @@ BENCH_EPISODES  ?= 10
 ROB_POLICIES    ?= $(BENCH_POLICIES)
 ROB_SCENARIOS   ?= paper
 ROB_EPISODES    ?= 10
-PPO_MODEL       ?= baselines/models/ppo_paper
+# the learned policies the benchmark flies beside the scripted ones (space-separated)
+PPO_MODELS      ?= baselines/models/ppo_fleet baselines/models/ppo_paper
 
 .PHONY: main test test-slow reproduce lint clean rl benchmark robustness bench distributed \
 	test-distributed-pinned figures interop test-gym-floor
@@ -85,18 +86,19 @@ test-distributed-pinned: $(VENV_PINNED)/.installed
 	$(VENV_PINNED)/bin/python -m pytest -q tests/test_rllib.py tests/test_distributed.py \
 	  tests/test_pettingzoo_env.py tests/test_gym_envs.py
 
-# Policies of a run: $(1) plus ppo:$(PPO_MODEL) when the model and stable-baselines3 exist.
+# Policies of a run: $(1) plus ppo:M for each M of $(PPO_MODELS) whose model exists, when
+# stable-baselines3 is installed.
 define with_ppo
 POLICIES="$(1)"; \
-if [ ! -f "$(PPO_MODEL)/model.zip" ]; then \
-  echo "note: no shipped model at $(PPO_MODEL)/model.zip: scripted policies only"; \
-elif $(PY) -c "import stable_baselines3" 2>/dev/null; then \
-  POLICIES="$$POLICIES,ppo:$(PPO_MODEL)"; \
+if $(PY) -c "import stable_baselines3" 2>/dev/null; then \
+  for m in $(PPO_MODELS); do \
+    if [ -f "$$m/model.zip" ]; then POLICIES="$$POLICIES,ppo:$$m"; \
+    else echo "note: no shipped model at $$m/model.zip"; fi; \
+  done; \
 else \
-  echo "note: stable-baselines3 is not installed (make rl): running without ppo:$(PPO_MODEL)"; \
+  echo "note: stable-baselines3 is not installed (make rl): running the scripted policies only"; \
 fi
 endef
-
 main: $(VENV)/.installed
 	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra (torch==2.13.0, stable-baselines3); the benchmark runs without the learned policy"
 	$(PY) -m auv_coord_env reproduce --out $(OUT)/reproduction

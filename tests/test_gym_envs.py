@@ -13,7 +13,7 @@ from gymnasium.vector import AutoresetMode
 from auv_coord_env.dynamics.plant import Z
 from auv_coord_env.envs.gym_envs import DepthControlEnv, FleetDepthControlEnv
 from auv_coord_env.envs.pettingzoo_env import parallel_env
-from auv_coord_env.envs.task import REWARD_TERMS, Termination
+from auv_coord_env.envs.task import BASE_REWARD_TERMS, Termination
 from auv_coord_env.envs.vector_env import FleetVectorEnv
 from auv_coord_env.registration import ENV_IDS, register_envs
 
@@ -70,7 +70,7 @@ def test_single_vehicle_env():
     assert info["z_tilde"] == pytest.approx(obs[lay.DEPTH] - 20.0)
     _, r, term, trunc, info = e.step(np.array([0.3]))
     assert isinstance(r, float) and not term and not trunc
-    assert r == pytest.approx(sum(info[f"reward_{k}"] for k in REWARD_TERMS))
+    assert r == pytest.approx(sum(info[f"reward_{k}"] for k in BASE_REWARD_TERMS))
     with pytest.raises(ValueError, match="shape"):
         e.step(np.zeros(2))
     with pytest.raises(ValueError, match="finite"):

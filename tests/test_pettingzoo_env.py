@@ -250,9 +250,19 @@ def test_reward_terms_and_team_mixing():
     w = e.config.reward_weights
     for a in e.agents:
         terms = {k: info[a][f"reward_{k}"] for k in ("depth", "pitch", "effort", "termination")}
+        assert "reward_team_depth" not in info[a]  # the extra terms are off by default
         assert sum(terms.values()) == pytest.approx(r[a])
         assert terms["effort"] == pytest.approx(-w.effort * 0.25)
         assert -(w.depth + w.pitch + w.effort) <= r[a] <= 0.0
+    # with the extra terms on, the infos report them and the six terms sum to the reward
+    x = parallel_env(reward_weights={"team_depth": 0.5, "rudder_rate": 0.25})
+    x.reset(seed=0)
+    _, rx, _, _, ix = x.step(acts)
+    for a in x.agents:
+        six = [ix[a][f"reward_{k}"] for k in ("depth", "pitch", "effort", "termination",
+                                               "team_depth", "rudder_rate")]
+        assert ix[a]["reward_team_depth"] < 0.0 and ix[a]["reward_rudder_rate"] < 0.0
+        assert sum(six) == pytest.approx(rx[a])
     z1 = info["auv_1"]["z_tilde"]
     y = (z1 / e.config.depth_error_scale) ** 2
     assert info["auv_1"]["reward_depth"] == pytest.approx(-w.depth * y / (1 + y))

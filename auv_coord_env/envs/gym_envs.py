@@ -86,6 +86,7 @@ class _OneWorldEnv(RendersWorld0, gymnasium.Env):
         self.layout = self.core.layout
         self._dtype = np.dtype(cfg.dtype)  # of the spaces; the core computes in float64
         self._rich = cfg.rich_infos
+        self._extra_terms = cfg.reward_weights.has_extra_terms
         self._limit_checked = False
         self._renderer: FleetRenderer | None = None
 
@@ -206,7 +207,7 @@ class DepthControlEnv(_OneWorldEnv):
         return snap.obs[0, 0].astype(self._dtype, copy=False)
 
     def _info(self, snap: StepResult) -> dict[str, Any]:
-        return agent_infos(snap, rich=self._rich)[0]
+        return agent_infos(snap, rich=self._rich, extra_terms=self._extra_terms)[0]
 
     def _reward(self, res: StepResult) -> float:
         return float(res.reward[0, 0])
@@ -272,7 +273,7 @@ class FleetDepthControlEnv(_OneWorldEnv):
         return snap.obs[0].reshape(self._obs_shape).astype(self._dtype, copy=False)
 
     def _info(self, snap: StepResult) -> dict[str, Any]:
-        return fleet_info(snap, 0, rich=self._rich)
+        return fleet_info(snap, 0, rich=self._rich, extra_terms=self._extra_terms)
 
     def _reward(self, res: StepResult) -> float:
         return float(res.individual[0].mean())

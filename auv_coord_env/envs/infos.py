@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .results import StepResult
-from .task import REWARD_TERMS, ROW_TERM_DEPTH, TERMINATION_REASONS
+from .task import BASE_REWARD_TERMS, REWARD_TERMS, ROW_TERM_DEPTH, TERMINATION_REASONS
 
 __all__ = ["TERMINATION_CODES", "agent_infos", "fleet_info"]
 
@@ -34,10 +34,11 @@ TERMINATION_CODES: dict[int, str | None] = dict(enumerate(TERMINATION_REASONS))
 # The per-agent floats of one world, in the order agent_infos reads them: the reward
 # terms then z_tilde and the pitch error (the table's rows from the first term on).
 _INFO_ROWS = slice(ROW_TERM_DEPTH, None)
-assert len(REWARD_TERMS) == 4  # the dict literal below names them
+assert len(REWARD_TERMS) == 6  # the dict literal below names them
 
 
-def agent_infos(res: StepResult, world: int = 0, rich: bool = False) -> list[dict]:
+def agent_infos(res: StepResult, world: int = 0, rich: bool = False,
+                extra_terms: bool = False) -> list[dict]:
     """Per-agent info dicts of world ``world`` (what the single-world shells return).
 
     Keys: ``t`` [s], ``z_tilde`` [m], ``pitch_error`` [rad], the signed weighted reward
@@ -47,7 +48,9 @@ def agent_infos(res: StepResult, world: int = 0, rich: bool = False) -> list[dic
     ``termination_reason`` (None or a name of :data:`~.task.TERMINATION_REASONS`).  With
     communication faults configured also ``disconnected`` (no path from v0 over the
     working links) and ``isolated`` (no usable input: the vehicle holds its last inbox,
-    see :mod:`auv_coord_env.faults.network`), both bool.
+    see :mod:`auv_coord_env.faults.network`), both bool.  ``extra_terms``: also the
+    ``team_depth`` and ``rudder_rate`` terms (the shells set it when either weight is
+    non-zero, so the default infos stay those of the four classic terms).
     """
     t = float(res.clock.item(0, world))
     code = res.reason.item(world)
@@ -59,15 +62,44 @@ def agent_infos(res: StepResult, world: int = 0, rich: bool = False) -> list[dic
     infos: list[dict[str, Any]]
     if rich:
         reason = TERMINATION_REASONS[code]
+        if extra_terms:
+            infos = [
+                {
+                    "t": t,
+                    "z_tilde": zt,
+                    "pitch_error": pe,
+                    "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f,
+                                     "team_depth": td, "rudder_rate": rr},
+                    "termination_reason": reason,
+                }
+                for d, p, e, f, td, rr, zt, pe in rows
+            ]
+        else:
+            infos = [
+                {
+                    "t": t,
+                    "z_tilde": zt,
+                    "pitch_error": pe,
+                    "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f},
+                    "termination_reason": reason,
+                }
+                for d, p, e, f, _, _, zt, pe in rows
+            ]
+    elif extra_terms:
         infos = [
             {
                 "t": t,
                 "z_tilde": zt,
                 "pitch_error": pe,
-                "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f},
-                "termination_reason": reason,
+                "reward_depth": d,
+                "reward_pitch": p,
+                "reward_effort": e,
+                "reward_termination": f,
+                "reward_team_depth": td,
+                "reward_rudder_rate": rr,
+                "termination_code": code,
             }
-            for d, p, e, f, zt, pe in rows
+            for d, p, e, f, td, rr, zt, pe in rows
         ]
     else:
         infos = [
@@ -81,7 +113,7 @@ def agent_infos(res: StepResult, world: int = 0, rich: bool = False) -> list[dic
                 "reward_termination": f,
                 "termination_code": code,
             }
-            for d, p, e, f, zt, pe in rows
+            for d, p, e, f, _, _, zt, pe in rows
         ]
     if res.disconnected is not None and res.isolated is not None:
         disc, iso = res.disconnected[world].tolist(), res.isolated[world].tolist()
@@ -99,7 +131,7 @@ def _same(a: np.ndarray) -> np.ndarray:
 
 
 def fleet_info(res: StepResult, world: int | None = None, *, copy: bool = True,
-               rich: bool = False) -> dict[str, Any]:
+               rich: bool = False, extra_terms: bool = False) -> dict[str, Any]:
     """Info of the centralised fleet envs.
 
     ``world`` an int: per-vehicle arrays of shape (N,), ``t`` a float and
@@ -117,15 +149,16 @@ def fleet_info(res: StepResult, world: int | None = None, *, copy: bool = True,
     w = slice(None) if world is None else world
     c = np.copy if copy else _same
     terms = res.terms
+    names = REWARD_TERMS if extra_terms else BASE_REWARD_TERMS  # see agent_infos
     info: dict[str, Any] = {
         "t": float(res.t[w]) if world is not None else c(res.t),
         "z_tilde": c(res.z_tilde[w]),
         "pitch_error": c(res.pitch_error[w]),
     }
     if rich:
-        info["reward_terms"] = {k: c(terms[k][w]) for k in REWARD_TERMS}
+        info["reward_terms"] = {k: c(terms[k][w]) for k in names}
     else:
-        info.update({f"reward_{k}": c(terms[k][w]) for k in REWARD_TERMS})
+        info.update({f"reward_{k}": c(terms[k][w]) for k in names})
     info["agent_rewards"] = c(res.individual[w])
     if rich:
         info["termination_reason"] = _REASON_NAMES[res.reason[w]]

@@ -102,7 +102,8 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
     ``w_depth + w_pitch + w_effort`` (1.3 by default).  With ``team_reward = l``
     the agent receives ``(1 - l) r_i + l mean_j r_j``.  The signed, weighted
     terms (before mixing) are ``infos[agent]["reward_depth"]``, ``["reward_pitch"]``,
-    ``["reward_effort"]``, ``["reward_termination"]`` (``rich_infos=True``: the dict
+    ``["reward_effort"]``, ``["reward_termination"]`` (and ``["reward_team_depth"]``,
+    ``["reward_rudder_rate"]`` when their weights are non-zero; ``rich_infos=True``: the dict
     ``infos[agent]["reward_terms"]``).
 
     ## Starting State
@@ -159,6 +160,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
         # the spaces' dtype (float32 by default); the core computes in float64
         self._dtype = dtype = np.dtype(self.config.dtype)
         self._rich = self.config.rich_infos
+        self._extra_terms = self.config.reward_weights.has_extra_terms
         # one space object per agent (seeded independently), returned as is every call
         self.observation_spaces = {
             a: gymnasium.spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
@@ -194,7 +196,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
         self.agents = self.possible_agents[:]
         names = self.possible_agents
         obs = snap.obs[0].astype(self._dtype, copy=False)
-        infos = dict(zip(names, agent_infos(snap, rich=self._rich)))
+        infos = dict(zip(names, agent_infos(snap, rich=self._rich, extra_terms=self._extra_terms)))
         if self.render_mode == "human":
             self.render()
         return {a: obs[i] for i, a in enumerate(names)}, infos
@@ -217,7 +219,7 @@ class AUVCoordParallelEnv(RendersWorld0, ParallelEnv):
         rewards = dict(zip(names, res.reward.tolist()[0]))
         terminations = dict.fromkeys(names, term)
         truncations = dict.fromkeys(names, trunc)
-        infos = dict(zip(names, agent_infos(res, rich=self._rich)))
+        infos = dict(zip(names, agent_infos(res, rich=self._rich, extra_terms=self._extra_terms)))
         if term or trunc:
             self.agents = []
         if self.render_mode == "human":

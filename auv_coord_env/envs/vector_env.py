@@ -115,6 +115,7 @@ class FleetVectorEnv(VectorEnv):
         n, d = self.core.n_vehicles, self.layout.obs_dim
         low, high = self.layout.bounds()  # float64
         self._dtype = dtype = np.dtype(cfg.dtype)  # of the spaces; the core is float64
+        self._extra_terms = self.config.reward_weights.has_extra_terms
         self._rich = cfg.rich_infos
         self.single_observation_space = gymnasium.spaces.Box(
             np.tile(low, n).astype(dtype), np.tile(high, n).astype(dtype), dtype=dtype
@@ -155,7 +156,7 @@ class FleetVectorEnv(VectorEnv):
         snap = self.core.reset(self.np_random, mask)
         self._autoreset[slice(None) if mask is None else mask] = False
         return (snap.obs.reshape(self._obs_shape).astype(self._dtype, copy=False),
-                fleet_info(snap, rich=self._rich))
+                fleet_info(snap, rich=self._rich, extra_terms=self._extra_terms))
 
     def step(self, actions):
         B, n = self.num_envs, self.core.n_vehicles
@@ -184,16 +185,16 @@ class FleetVectorEnv(VectorEnv):
             for b in np.flatnonzero(done):  # only the worlds that just ended
                 final_obs[b] = obs[b].astype(self._dtype)  # a copy
             # reset_into changes res next
-            final_info = fleet_info(res, copy=True, rich=self._rich)
+            final_info = fleet_info(res, copy=True, rich=self._rich, extra_terms=self._extra_terms)
             self.core.reset_into(res, self.np_random, done)
-            infos = fleet_info(res, copy=False, rich=self._rich)
+            infos = fleet_info(res, copy=False, rich=self._rich, extra_terms=self._extra_terms)
             # the neutral outcome of replace_worlds is for the info only: the
             # returned rewards and flags are the ending step's
             infos.update({"final_obs": final_obs, "_final_obs": done.copy(),
                           "final_info": final_info, "_final_info": done.copy()})
             self._autoreset = np.zeros(B, dtype=bool)
         else:
-            infos = fleet_info(res, copy=False, rich=self._rich)
+            infos = fleet_info(res, copy=False, rich=self._rich, extra_terms=self._extra_terms)
             self._autoreset = done
         return obs.astype(self._dtype, copy=False), rewards, terminated, truncated, infos
 
