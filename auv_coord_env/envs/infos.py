@@ -62,44 +62,15 @@ def agent_infos(res: StepResult, world: int = 0, rich: bool = False,
     infos: list[dict[str, Any]]
     if rich:
         reason = TERMINATION_REASONS[code]
-        if extra_terms:
-            infos = [
-                {
-                    "t": t,
-                    "z_tilde": zt,
-                    "pitch_error": pe,
-                    "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f,
-                                     "team_depth": td, "rudder_rate": rr},
-                    "termination_reason": reason,
-                }
-                for d, p, e, f, td, rr, zt, pe in rows
-            ]
-        else:
-            infos = [
-                {
-                    "t": t,
-                    "z_tilde": zt,
-                    "pitch_error": pe,
-                    "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f},
-                    "termination_reason": reason,
-                }
-                for d, p, e, f, _, _, zt, pe in rows
-            ]
-    elif extra_terms:
         infos = [
             {
                 "t": t,
                 "z_tilde": zt,
                 "pitch_error": pe,
-                "reward_depth": d,
-                "reward_pitch": p,
-                "reward_effort": e,
-                "reward_termination": f,
-                "reward_team_depth": td,
-                "reward_rudder_rate": rr,
-                "termination_code": code,
+                "reward_terms": {"depth": d, "pitch": p, "effort": e, "termination": f},
+                "termination_reason": reason,
             }
-            for d, p, e, f, td, rr, zt, pe in rows
+            for d, p, e, f, _, _, zt, pe in rows
         ]
     else:
         infos = [
@@ -115,6 +86,12 @@ def agent_infos(res: StepResult, world: int = 0, rich: bool = False,
             }
             for d, p, e, f, _, _, zt, pe in rows
         ]
+    if extra_terms:  # the table's rows 4 and 5 of the terms: team_depth, rudder_rate
+        for info, td, rr in zip(infos, sub[4].tolist(), sub[5].tolist()):
+            if rich:
+                info["reward_terms"].update(team_depth=td, rudder_rate=rr)
+            else:
+                info["reward_team_depth"], info["reward_rudder_rate"] = td, rr
     if res.disconnected is not None and res.isolated is not None:
         disc, iso = res.disconnected[world].tolist(), res.isolated[world].tolist()
         for i, info in enumerate(infos):
