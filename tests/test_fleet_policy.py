@@ -54,6 +54,31 @@ def test_a_tiny_dagger_run_saves_a_policy_the_benchmark_flies(tmp_path):
     assert len(eps) == 2 and all(e.steps == 20 for e in eps)
 
 
+def test_the_polish_passes_decay_the_learning_rate_and_fit_the_aggregate_closer(tmp_path):
+    """The polish stage (DaggerSettings.polish_epochs): its passes run at a rate decayed
+    geometrically to polish_final_lr, and they lower the fit loss on the final aggregate
+    (the reason for the stage: the teacher's small integral term, module docstring)."""
+    from auv_coord_env.envs.config import EnvConfig
+    from auv_coord_env.rl.dagger import Student
+
+    s = DaggerSettings(seed=3, polish_epochs=3, polish_final_lr=1e-5)
+    cfg = EnvConfig.from_kwargs(preset="paper", n_slots=3, message_dim=0,
+                                observation_memory="integral")
+    student = Student(cfg, s)
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(2048, student.model.observation_space.shape[0])).astype(np.float32)
+    Y = np.tanh(X[:, :1] - 0.5 * X[:, 3:4]).astype(np.float32) * 0.3
+    first = student.fit(X, Y, 2, 256, rng)
+    polished = student.fit(X, Y, 3, 256, rng, lr=(s.learning_rate, s.polish_final_lr))
+    assert polished < first
+    assert [g["lr"] for g in student.optim.param_groups] == [pytest.approx(1e-5)]
+    log = train_dagger(DaggerSettings(iterations=1, configs_per_iter=1, worlds=2,
+                                      episode_duration=2.0, epochs=1, subsample=4,
+                                      polish_epochs=2), tmp_path / "run")
+    assert log["polish"]["epochs"] == 2 and np.isfinite(log["polish"]["loss"])
+    assert 0.0 < log["cpu_time_s"] and 0.0 < log["wall_time_s"]
+
+
 @pytest.fixture(scope="module")
 def fleet():
     if not (FLEET / "model.zip").is_file():

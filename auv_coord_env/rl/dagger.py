@@ -21,6 +21,14 @@ Per iteration ``i`` (Ross et al. 2011, DAgger):
 4. fit the student's deterministic action (the Gaussian mean) to the teacher's action
    by mean squared error on the whole aggregate (``epochs`` passes, Adam).
 
+After the last iteration, ``polish_epochs`` more passes on the final aggregate with the
+learning rate decayed geometrically to ``polish_final_lr``.  Why: the integral action is
+a small part of the teacher's rudder (``k_theta k_i / V``, about 2.5e-3 of the rudder
+range per m s of integrated error), well inside the minibatch noise of a fit at a
+constant 1e-3.  Without the polish the cloned integral gain came out 4-5x weaker than
+the PID's (measured on ``cycles20_faults``, where it left a 0.1-0.3 m offset at the
+end); ``docs/training.md`` has the figures.
+
 Run: ``python -m auv_coord_env.rl.dagger --seed 0 --out runs/dagger_s0`` (options:
 ``--help``).  Writes ``model.zip``, ``config.yaml`` (a :class:`~.config.TrainConfig`
 whose ``env_kwargs`` are the observation keys the benchmark gives the policy) and
@@ -68,6 +76,8 @@ class DaggerSettings:
     epochs: int = 4
     batch_size: int = 512
     learning_rate: float = 1e-3
+    polish_epochs: int = 0  # passes after the last iteration, at a decaying rate
+    polish_final_lr: float = 1e-5
     own_sizes: tuple[int, ...] = (64, 64)
     slot_sizes: tuple[int, ...] = (32, 32)
     net_arch: tuple[int, ...] = (64, 64)
@@ -116,15 +126,23 @@ class Student:
         return np.clip(a, -1.0, 1.0).reshape(obs.shape[:-1] + (1,))
 
     def fit(self, obs: np.ndarray, target: np.ndarray, epochs: int, batch_size: int,
-            rng: np.random.Generator) -> float:
-        """``epochs`` passes of MSE regression; returns the last epoch's mean loss."""
+            rng: np.random.Generator, lr: tuple[float, float] | None = None) -> float:
+        """``epochs`` passes of MSE regression; returns the last epoch's mean loss.
+
+        ``lr = (first, last)``: the learning rate of each pass, decayed geometrically
+        from ``first`` to ``last``; ``None`` keeps the optimiser's rate.
+        """
         t = self.torch
         X = t.as_tensor(obs, dtype=t.float32)
         Y = t.as_tensor(target, dtype=t.float32)
         n = X.shape[0]
         last = float("nan")
+        rates = None if lr is None else np.geomspace(lr[0], lr[1], max(epochs, 1))
         self.policy.train()
-        for _ in range(epochs):
+        for e in range(epochs):
+            if rates is not None:
+                for group in self.optim.param_groups:
+                    group["lr"] = float(rates[e])
             perm = t.as_tensor(rng.permutation(n))
             total = 0.0
             for s in range(0, n, batch_size):
@@ -178,6 +196,7 @@ def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dic
 
     torch.set_num_threads(1)
     start = time.perf_counter()
+    cpu_start = time.process_time()
     rng = np.random.default_rng(settings.seed)
     dr = DomainRandomisation.from_yaml(settings.randomisation)
     base = {**dr.base, **settings.base_overrides,
@@ -213,7 +232,16 @@ def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dic
                  "n_vehicles": [s["n_vehicles"] for s in stats]}
         log["iterations"].append(entry)
         print(json.dumps(entry), flush=True)
+    if settings.polish_epochs > 0:
+        t1 = time.perf_counter()
+        loss = student.fit(X, Y, settings.polish_epochs, settings.batch_size, rng,
+                           lr=(settings.learning_rate, settings.polish_final_lr))
+        log["polish"] = {"epochs": settings.polish_epochs, "loss": loss,
+                         "fit_s": round(time.perf_counter() - t1, 1)}
+        print(json.dumps(log["polish"]), flush=True)
     log["wall_time_s"] = round(time.perf_counter() - start, 1)
+    # the process's CPU time: what one run costs on one core, whatever else shares it
+    log["cpu_time_s"] = round(time.process_time() - cpu_start, 1)
     log["machine"] = {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                       "torch_threads": torch.get_num_threads()}
     if out is not None:
@@ -247,6 +275,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:  # pragma: no cover -
     ap.add_argument("--worlds", type=int, default=d.worlds)
     ap.add_argument("--episode-duration", type=float, default=d.episode_duration)
     ap.add_argument("--epochs", type=int, default=d.epochs)
+    ap.add_argument("--polish-epochs", type=int, default=d.polish_epochs)
     ap.add_argument("--no-randomise", action="store_true",
                     help="ablation: every episode is the paper graph without faults")
     ap.add_argument("--memory", choices=("none", "integral"), default="integral",
@@ -254,6 +283,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:  # pragma: no cover -
     a = ap.parse_args(argv)
     s = DaggerSettings(seed=a.seed, iterations=a.iterations, configs_per_iter=a.configs_per_iter,
                        worlds=a.worlds, episode_duration=a.episode_duration, epochs=a.epochs,
+                       polish_epochs=a.polish_epochs,
                        randomise=not a.no_randomise,
                        base_overrides={"observation_memory": a.memory})
     return train_dagger(s, a.out)
