@@ -276,6 +276,10 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                         help="one world per episode (each exactly parallel_env(...)"
                         ".reset(seed=seed)) instead of K worlds at once")
     common.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    common.add_argument("--threads", type=_positive_int, default=1,
+                        help="torch threads of the learned policies (default 1: their "
+                        "networks are small, and a thread pool only competes with the "
+                        "simulation for the cores)")
     common.add_argument("--overwrite", action="store_true",
                         help="replace the results of an earlier run in --out (default: refuse)")
     common.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
@@ -332,6 +336,14 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
         print(f"auv-coord {args.command}: error: {str(marker)!r} exists; pass --overwrite or "
               "another --out", file=sys.stderr)
         return 2
+    if any(name.split(":", 1)[0] in ("ppo", "sac", "rllib")
+           for name in str(args.policies).split(",")):
+        try:
+            import torch
+        except ImportError:
+            pass  # resolving the policy reports the missing extra
+        else:
+            torch.set_num_threads(args.threads)
     try:
         if args.command == "benchmark":
             result = run_benchmark(

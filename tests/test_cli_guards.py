@@ -99,3 +99,22 @@ def test_benchmark_and_robustness_refuse_to_overwrite(tmp_path, capsys) -> None:
     assert main(["robustness", "--policies", "smc", "--episodes", "1", "--out", str(rob)]) == 2
     assert "robustness.csv' exists" in capsys.readouterr().err
     assert (rob / "robustness.csv").read_text() == "earlier\n"
+
+
+def test_benchmark_sets_the_torch_threads_of_learned_policies(tmp_path, capsys) -> None:
+    """--threads (default 1) is applied when a learned policy flies; a scripted-only run
+    leaves torch alone (it need not even be installed)."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        rc = main(["benchmark", "--policies", "pid", "--episodes", "1", "--duration", "0.5",
+                   "--quiet", "--out", str(tmp_path / "a"), "--threads", "1"])
+        assert rc == 0 and torch.get_num_threads() == 2
+        rc = main(["benchmark", "--policies", "ppo:ppo_fleet", "--episodes", "1",
+                   "--duration", "0.5", "--quiet", "--out", str(tmp_path / "b")])
+        assert rc == 0 and torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+    capsys.readouterr()
