@@ -1,0 +1,50 @@
+"""Rudder smoothness against speed for the cascaded PID: total variation vs depth IAE.
+
+``python benchmarks/pid_tv_pareto.py``: flies a grid of PID gain sets once each on the
+noise-free ``paper`` scenario (fixed initial depths 10 / 12 / 8 m, 300 s) as the worlds
+of one batch and prints depth IAE, rudder total variation (TV), max |rudder| and final
+error per gain set.  The question it answers (issue 11): can a PID-like controller -
+and so a policy cloned from one - have a rudder as smooth as the boundary-layer ASMC's
+(TV 1.2 deg on ``paper``) without giving up speed?  ``docs/training.md`` quotes the
+output.  The grid scales the outer-loop gain k_p and the inner-loop gains k_theta = k_q
+together; k_i and the rest stay at the tuned defaults.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auv_coord_env import metrics
+from auv_coord_env.control.pid import PIDGains
+from auv_coord_env.envs.config import EnvConfig
+from auv_coord_env.envs.core import FleetCore
+from auv_coord_env.experiments.rollout import PerWorld, rollout
+from baselines.pid import PIDPolicy
+
+K_P = (0.15, 0.05, 0.02, 0.01, 0.005)
+K_INNER = (1.0, 0.25, 0.05)
+
+
+def main() -> None:
+    cfg = EnvConfig.from_kwargs(preset="paper")
+    cands = [PIDGains(k_p=kp, k_theta=k, k_q=k) for kp in K_P for k in K_INNER]
+    core = FleetCore(cfg, n_worlds=len(cands))
+    limit = cfg.vehicles[0].rudder_limit
+    policies = [PIDPolicy(model=cfg.vehicles[0], layout=core.layout, dt=cfg.control_dt,
+                          rudder_limit=limit, pid=g) for g in cands]
+    episodes = rollout(core, PerWorld(policies), np.random.default_rng(0),
+                       seeds=[0] * len(cands)).episodes()
+    print("| k_p [1/s] | k_theta = k_q | IAE [m s] | rudder TV [deg] | max abs rudder [deg] "
+          "| final error [m] |")
+    print("|---|---|---|---|---|---|")
+    for g, ep in zip(cands, episodes):
+        m = metrics.episode_metrics(ep.t, ep.depth, ep.desired_depth, ep.pitch, ep.rudder,
+                                    terminated=ep.termination_reason is not None,
+                                    steps=ep.steps, settle_band=0.2, delta_max=limit)
+        print(f"| {g.k_p:g} | {g.k_theta:g} | {m['depth_iae_m_s']:.0f} | "
+              f"{m['rudder_total_variation_deg']:.2f} | {m['max_abs_rudder_deg']:.2f} | "
+              f"{m['final_depth_error_m']:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
