@@ -43,6 +43,7 @@ from auv_coord_env.control.smc import (
     AdaptiveSlidingModeController,
     ControlTerms,
     DepthLoopGains,
+    GroupedSlidingModeController,
     SlidingModeController,
     SMCGains,
     paper_adaptation_signal,
@@ -50,8 +51,8 @@ from auv_coord_env.control.smc import (
 from auv_coord_env.dynamics.vehicle import PAPER_AUV, PitchModel, Vehicle
 from auv_coord_env.envs.task import ObservationLayout
 
-__all__ = ["TUNED_VEHICLES", "ASMCPolicy", "EnvelopeWarning", "SMCPolicy", "ScriptedPolicy",
-           "env_knowledge"]
+__all__ = ["TUNED_VEHICLES", "ASMCPolicy", "EnvelopeWarning", "GroupedSMCPolicy", "SMCPolicy",
+           "ScriptedPolicy", "env_knowledge"]
 
 # Default gains (frozen, so one shared instance is safe): the paper's.
 _DEPTH = DepthLoopGains()
@@ -472,3 +473,61 @@ class ASMCPolicy(SMCPolicy):
         return AdaptiveSlidingModeController(
             self.model, depth=self.depth, smc=self.smc, adaptation=self.adaptation
         )
+
+
+class GroupedSMCPolicy(ScriptedPolicy):
+    """SMC / adaptive SMC policies of several worlds flown as one batched controller.
+
+    ``policies[b]`` (an :class:`SMCPolicy` or :class:`ASMCPolicy`) flies world ``b`` of
+    the batched call ``policy(obs)``, ``obs`` of shape (B, N, obs_dim) with
+    ``B = len(policies)``: the actions and ``last_batch_terms`` are those of flying each
+    policy on its own world (``experiments.rollout.PerWorld``), computed by one
+    :class:`~auv_coord_env.control.smc.GroupedSlidingModeController` instead of B
+    controllers (the reproduction's variants: ``tests/test_reproduce.py`` checks the two
+    paths against each other).  The policies must share the nominal model, the layout,
+    ``dt``, the rudder limit and the depth-loop gains; their SMC and adaptation gains
+    (boundary layer, adaptation signal: the centralised one included) may differ.
+    Batched calls only.
+    """
+
+    def __init__(self, policies: Sequence[SMCPolicy]) -> None:
+        self.policies = list(policies)
+        if not self.policies:
+            raise ValueError("policies: need at least one")
+        for p in self.policies:
+            _check_type("policies[...]", p, SMCPolicy)
+        first = self.policies[0]
+        for p in self.policies[1:]:
+            if (p.model, p.layout, p.dt, p.rudder_limit, p.depth) != (
+                    first.model, first.layout, first.dt, first.rudder_limit, first.depth):
+                raise ValueError("policies: must share the model, layout, dt, rudder_limit "
+                                 "and depth gains (only smc / adaptation may differ)")
+        super().__init__(model=first.model, layout=first.layout, dt=first.dt,
+                         rudder_limit=first.rudder_limit)
+        #: world -> the follower Laplacian of its centralised adaptation (or None)
+        self._laplacians = [getattr(p, "follower_laplacian", None) for p in self.policies]
+
+    def uses_default_gains(self) -> bool:
+        return all(p.uses_default_gains() for p in self.policies)
+
+    def _new_controller(self) -> GroupedSlidingModeController:
+        return GroupedSlidingModeController([p._new_controller() for p in self.policies])
+
+    def act_one(self, agent: str, observation: np.ndarray) -> np.ndarray:
+        raise ValueError("GroupedSMCPolicy flies whole worlds: call policy(obs) with obs "
+                         f"({len(self.policies)}, N, obs_dim)")
+
+    def _step(self, ctrl: Any, obs: np.ndarray) -> tuple[np.ndarray, ControlTerms]:
+        own, inbox = self.layout.own_measurements(obs), self._inbox(obs)
+        sigma = None
+        if any(lf is not None for lf in self._laplacians):
+            s = ctrl.loop_terms(own, inbox)["s"]
+            sigma = np.zeros_like(s)
+            for b, lf in enumerate(self._laplacians):
+                if lf is not None:  # as ASMCPolicy._step on its own world
+                    if obs.shape[-2] != lf.shape[0]:
+                        raise ValueError(f"observations: {obs.shape[-2]} agents per world, "
+                                         f"but follower_laplacian is for {lf.shape[0]}")
+                    sigma[b:b + 1] = paper_adaptation_signal(s[b:b + 1], lf)
+        terms = ctrl.compute(own, inbox, self.dt, sigma=sigma)
+        return self._action(ctrl, terms, obs.shape[:-1]), terms

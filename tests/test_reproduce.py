@@ -148,3 +148,50 @@ def test_reproduction_on_the_env_path_equals_the_controllers_alone():
     assert not np.allclose(runs["smc"].rudder, runs["smc_boundary_layer"].rudder)
     assert not np.allclose(runs["asmc_boundary_layer"].x,
                            runs["asmc_boundary_layer_centralised"].x)
+
+
+@pytest.mark.parametrize("case", ["paper", "initial_pitch", "surface_anti_windup_deadzone"])
+def test_grouped_controllers_fly_the_per_world_runs(case):
+    """run_paper's default flies the worlds' policies as one batched controller with
+    per-world gains (GroupedSMCPolicy); each world is the run of its own policy flown
+    alone on its world (PerWorld), every recorded signal to 1e-12."""
+    setup = dataclasses.replace(PaperSetup(), duration=20.0)
+    variants = True
+    if case == "initial_pitch":
+        setup = dataclasses.replace(setup, initial_pitch=math.radians(5.0))
+    elif case == "surface_anti_windup_deadzone":  # the adaptation branches the paper's skip
+        variants = False
+        setup = dataclasses.replace(setup, adaptation=AdaptationGains(
+            adaptation_signal="surface", anti_windup_limit=math.radians(5.0),
+            adaptation_deadzone=2e-4))
+    grouped = run_paper(setup, variants=variants)
+    alone = run_paper(setup, variants=variants, grouped=False)
+    assert list(grouped) == list(alone) and len(grouped) == (5 if variants else 4)
+    for name in alone:
+        for field in ("x", "rudder", "command", "surface", "theta_d", "theta_f",
+                      "depth_error", "pitch_error"):
+            np.testing.assert_allclose(getattr(grouped[name], field),
+                                       getattr(alone[name], field), rtol=0, atol=1e-12,
+                                       err_msg=f"{name}.{field}")
+    # the worlds flew different laws (a group that ignored its per-world gains fails here)
+    assert not np.allclose(grouped["smc"].rudder, grouped["smc_boundary_layer"].rudder)
+    assert not np.allclose(grouped["asmc"].rudder, grouped["asmc_boundary_layer"].rudder)
+    assert not np.allclose(grouped["smc_boundary_layer"].rudder,
+                           grouped["asmc_boundary_layer"].rudder)
+
+
+def test_a_group_needs_a_shared_model_and_depth_loop():
+    from auv_coord_env.control.smc import (
+        DepthLoopGains,
+        GroupedSlidingModeController,
+        SlidingModeController,
+    )
+
+    model = PAPER_AUV.pitch_model()
+    with pytest.raises(ValueError, match="share"):
+        GroupedSlidingModeController([
+            SlidingModeController(model), SlidingModeController(
+                model, depth=DepthLoopGains(lambda_z=0.1))])
+    group = GroupedSlidingModeController([SlidingModeController(model)] * 2)
+    with pytest.raises(ValueError, match="one world per"):
+        group.reset((3, 3))

@@ -59,6 +59,7 @@ rate, pitch, pitch rate, and as its two message floats its pitch reference
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +75,7 @@ __all__ = [
     "AdaptiveSlidingModeController",
     "ControlTerms",
     "DepthLoopGains",
+    "GroupedSlidingModeController",
     "OwnMeasurements",
     "SMCGains",
     "SlidingModeController",
@@ -293,6 +295,10 @@ class SlidingModeController:
         return encode_message(self.state.theta_d, self.state.theta_d_rate)
 
     # ------------------------------------------------------------- the loops
+    def _slope(self) -> float | np.ndarray:
+        """lambda of (33): a float, or per world (B, 1) for the grouped controller."""
+        return self.smc.lam
+
     def _switch(self, s: np.ndarray) -> np.ndarray:
         phi = self.smc.boundary_layer
         return np.sign(s) if phi == 0 else np.clip(s / phi, -1.0, 1.0)
@@ -316,7 +322,7 @@ class SlidingModeController:
         theta_d_acc = om * om * (theta_f - st.theta_d) - 2.0 * om * st.theta_d_rate
 
         # Inner loop. eps = theta - theta_d; neighbours' eps from their messages.
-        lam = self.smc.lam
+        lam = self._slope()
         eps = own.theta - st.theta_d
         eps_rate = own.q - st.theta_d_rate
         nb_theta_d, nb_theta_d_rate = decode_message(inbox.message)
@@ -458,6 +464,154 @@ class AdaptiveSlidingModeController(SlidingModeController):
         lo, hi = sorted((ad.c_bounds[0] * c_nom, ad.c_bounds[1] * c_nom))
         ex["c_hat"] = np.clip(c_new, lo, hi)  # projection (documented)
         ex["n_hat"] = np.clip(ex["n_hat"] + dt * ad.k3 * sig * self._switch(s), 0.0, ad.n_max)
+        self._advance_filter(tr["theta_d_acc"], dt)
+        return terms
+
+
+class GroupedSlidingModeController(SlidingModeController):
+    """Several worlds' SMC / adaptive SMC controllers as one batched controller.
+
+    ``controllers[b]`` (a :class:`SlidingModeController` or an
+    :class:`AdaptiveSlidingModeController`, each with its own frozen gains) controls world
+    ``b`` of the batch ``(B, N)``, ``B = len(controllers)``: the result of world ``b`` is
+    that controller's, operation for operation (the per-world gains are arrays of shape
+    (B, 1) broadcast over the vehicles, the scalar ones computed as the single controller
+    computes them), while the step is one pass of numpy calls for all worlds instead of
+    one pass per world (the calls on tiny arrays cost their overhead, not their size).
+
+    All worlds share the nominal ``model`` and the :class:`DepthLoopGains` (else
+    ``ValueError``); :class:`SMCGains` and :class:`AdaptationGains` (adaptive worlds)
+    may differ per world.  ``compute(..., sigma=)``: the proof's signal ``(L^-T S)_i``,
+    (B, N), read in the worlds whose adaptation signal is ``"centralised"`` only.
+    """
+
+    def __init__(self, controllers: Sequence[SlidingModeController]) -> None:
+        ctrls = list(controllers)
+        if not ctrls:
+            raise ValueError("controllers: need at least one")
+        for c in ctrls:
+            if not isinstance(c, SlidingModeController) or isinstance(
+                    c, GroupedSlidingModeController):
+                raise TypeError(f"controllers: expected SlidingModeController instances, "
+                                f"got {type(c).__name__}")
+        first = ctrls[0]
+        if any(c.model != first.model or c.depth != first.depth for c in ctrls):
+            raise ValueError("controllers: the worlds must share the nominal model and the "
+                             "depth-loop gains (only SMCGains / AdaptationGains may differ)")
+        super().__init__(first.model, depth=first.depth)
+        self.controllers = ctrls
+
+        def col(values: Sequence[float]) -> np.ndarray:
+            return np.array(values, dtype=float).reshape(-1, 1)
+
+        gains = [c.smc for c in ctrls]
+        self._lam = col([g.lam for g in gains])
+        self._t = col([g.t for g in gains])
+        self._k = col([g.k for g in gains])
+        self._n = col([g.n for g in gains])
+        phi = [g.boundary_layer for g in gains]
+        self._sgn = col([p == 0 for p in phi]) > 0.5  # worlds with the paper's sgn
+        self._phi = col([p if p != 0 else 1.0 for p in phi])
+        adaptive = [isinstance(c, AdaptiveSlidingModeController) for c in ctrls]
+        self._adaptive = col(adaptive) > 0.5
+        ad = [c.adaptation if isinstance(c, AdaptiveSlidingModeController)
+              else AdaptationGains() for c in ctrls]  # fixed-gain worlds: unused
+        self._k1 = np.array([a.k1 for a in ad], dtype=float).reshape(-1, 1, 5)
+        self._k2 = col([a.k2 for a in ad])
+        self._k3 = col([a.k3 for a in ad])
+        self._n_max = col([a.n_max for a in ad])
+        self._deadzone = col([a.adaptation_deadzone for a in ad])
+        self._windup = col([a.anti_windup_limit for a in ad])
+        self._windup_on = col([math.isfinite(a.anti_windup_limit) for a in ad]) > 0.5
+        signal = [a.adaptation_signal for a in ad]
+        self._use_xi = col([s == "xi" for s in signal]) > 0.5
+        self._use_surface = col([s == "surface" for s in signal]) > 0.5
+        self.centralised = np.array([a and s == "centralised"
+                                     for a, s in zip(adaptive, signal)])
+        c_nom = 1.0 / self.model.b
+        bounds = [sorted((a.c_bounds[0] * c_nom, a.c_bounds[1] * c_nom)) for a in ad]
+        self._c_lo, self._c_hi = col([b[0] for b in bounds]), col([b[1] for b in bounds])
+
+    @property
+    def n_worlds(self) -> int:
+        return len(self.controllers)
+
+    def reset(self, shape: tuple[int, ...]) -> None:
+        if len(shape) != 2 or shape[0] != self.n_worlds:
+            raise ValueError(f"shape: expected ({self.n_worlds}, N) (one world per "
+                             f"controller), got {shape}")
+        super().reset(shape)
+
+    def _initial_extra(self, shape: tuple[int, ...]) -> dict[str, np.ndarray]:
+        # as AdaptiveSlidingModeController's (rows of fixed-gain worlds unused)
+        return {
+            "a_hat": np.broadcast_to(self.model.a, shape + (5,)).copy(),
+            "c_hat": np.full(shape, 1.0 / self.model.b),
+            "n_hat": np.broadcast_to(self._n, shape).copy(),
+        }
+
+    def _slope(self) -> np.ndarray:
+        return self._lam
+
+    def _switch(self, s: np.ndarray) -> np.ndarray:
+        # sgn(s) or sat(s / phi), per world
+        return np.where(self._sgn, np.sign(s), np.clip(s / self._phi, -1.0, 1.0))
+
+    def compute(
+        self,
+        own: OwnMeasurements,
+        inbox: Inbox,
+        dt: float,
+        *,
+        sigma: np.ndarray | None = None,
+    ) -> ControlTerms:
+        """Each world's :meth:`SlidingModeController.compute` /
+        :meth:`AdaptiveSlidingModeController.compute`, in one pass."""
+        ex = self.state.extra
+        tr = self.loop_terms(own, inbox)
+        s = tr["s"]
+        sw = self._switch(s)
+        adaptive, fixed = bool(self._adaptive.any()), not bool(self._adaptive.all())
+        tail = tr["theta_d_acc"]
+        rudder = np.zeros_like(s)
+        if fixed:  # (37) with the fixed gains
+            x_fixed = (
+                (-self._t * s - (self._k + self._n) * sw)
+                - tr["y"] @ self.model.a
+                + tail
+                - self._lam * tr["e_rate"]
+            )
+            rudder = x_fixed / self.model.b
+        if adaptive:  # (64)
+            x_bracket = (
+                (-self._t * s - (self._k + ex["n_hat"]) * sw)
+                - np.einsum("...j,...j->...", tr["y"], ex["a_hat"])
+                + tail
+                - self._lam * tr["e_rate"]
+            )
+            rudder = np.where(self._adaptive, ex["c_hat"] * x_bracket, rudder)
+        terms = self._log(tr, rudder)
+        if adaptive:  # (65), sign-corrected, per world (AdaptiveSlidingModeController)
+            if self.centralised.any():
+                if sigma is None:
+                    raise ValueError("sigma: a world with the 'centralised' adaptation "
+                                     "needs sigma = (L^-T S)_i (paper_adaptation_signal)")
+                other = sigma
+            else:
+                other = s
+            sig = np.where(self._use_xi, tr["xi"], np.where(self._use_surface, s, other))
+            active = np.abs(s) >= self._deadzone
+            active &= ~self._windup_on | (np.abs(rudder) <= self._windup)
+            active &= self._adaptive
+            sig = sig * active.astype(float)
+            a_new = ex["a_hat"] + dt * self._k1 * sig[..., None] * tr["y"]
+            c_new = ex["c_hat"] - dt * self._k2 * math.copysign(1.0, self.model.b) \
+                * sig * x_bracket
+            n_new = np.clip(ex["n_hat"] + dt * self._k3 * sig * sw, 0.0, self._n_max)
+            keep = ~self._adaptive  # fixed-gain worlds: their estimates are not used
+            ex["a_hat"] = np.where(keep[..., None], ex["a_hat"], a_new)
+            ex["c_hat"] = np.where(keep, ex["c_hat"], np.clip(c_new, self._c_lo, self._c_hi))
+            ex["n_hat"] = np.where(keep, ex["n_hat"], n_new)
         self._advance_filter(tr["theta_d_acc"], dt)
         return terms
 

@@ -177,23 +177,37 @@ def setup_policies(setup: PaperSetup, core: FleetCore, variants: bool = True
 _SIGNALS = ("depth_error", "pitch_error", "surface", "theta_d", "theta_f")
 
 
-def run_paper(setup: PaperSetup | None = None, *, variants: bool = True
-              ) -> dict[str, Trajectory]:
+def run_paper(setup: PaperSetup | None = None, *, variants: bool = True,
+              grouped: bool = True) -> dict[str, Trajectory]:
     """Run every controller of the setup on the same plant; trajectories by name.
 
     The controllers fly as the scripted policies of the environment, each in one world
     of one batched :class:`~auv_coord_env.envs.core.FleetCore` (the rollout path of the
-    benchmark: :func:`~.rollout.rollout` with a :class:`~.rollout.PerWorld`)."""
+    benchmark: :func:`~.rollout.rollout`).  ``grouped`` (default): the worlds' policies
+    fly as one batched controller (``baselines.scripted.GroupedSMCPolicy``, per-world
+    gains); False: each policy on its own world (:class:`~.rollout.PerWorld`), the
+    same runs (``tests/test_reproduce.py``) at about twice the cost."""
+    from baselines.scripted import GroupedSMCPolicy  # top level: imported when run
+
     setup = setup or PaperSetup()
     probe = FleetCore(paper_config(setup), n_worlds=1)
     policies = setup_policies(setup, probe, variants)
     core = FleetCore(paper_config(setup), n_worlds=len(policies))
-    fleet = PerWorld(list(policies.values()))
+    fleet: GroupedSMCPolicy | PerWorld
+    if grouped:
+        group = GroupedSMCPolicy(list(policies.values()))
+        fleet = group
 
-    def signals() -> dict[str, np.ndarray]:
-        terms = [p.last_batch_terms for p in policies.values()]
-        return {k: np.concatenate([np.asarray(getattr(t, k)) for t in terms])
-                for k in _SIGNALS}
+        def signals() -> dict[str, np.ndarray]:
+            terms = group.last_batch_terms
+            return {k: np.asarray(getattr(terms, k)) for k in _SIGNALS}
+    else:
+        fleet = PerWorld(list(policies.values()))
+
+        def signals() -> dict[str, np.ndarray]:
+            terms = [p.last_batch_terms for p in policies.values()]
+            return {k: np.concatenate([np.asarray(getattr(t, k)) for t in terms])
+                    for k in _SIGNALS}
 
     ro = rollout(core, fleet, None, record_state=True, extras=signals)
     out = {}
