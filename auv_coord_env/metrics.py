@@ -26,7 +26,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 __all__ = [
     "Interval",
@@ -478,6 +477,8 @@ def mean_ci(values: Iterable, confidence: float = 0.95) -> Interval:
     if n == 1:
         return Interval(mean, float("nan"), 1)
     sem = float(np.std(arr, ddof=1)) / math.sqrt(n)
+    from scipy import stats  # here, not at import: scipy.stats loads in ~1 s
+
     q = float(stats.t.ppf(0.5 * (1.0 + c), n - 1))
     return Interval(mean, q * sem, n)
 
@@ -560,6 +561,8 @@ def proportion_ci(values: Iterable, confidence: float = 0.95) -> ProportionInter
     if n == 0:
         raise ValueError("values must contain at least one non-None 0/1 value")
     # scipy's Wilson score interval (no continuity correction): the formula above
+    from scipy import stats
+
     ci = stats.binomtest(ones, n).proportion_ci(confidence_level=c, method="wilson")
     # the exact bounds at k = 0 and k = n are 0 and 1; round-off would give 1 - 1e-16
     low = 0.0 if ones == 0 else max(0.0, float(ci.low))

@@ -521,13 +521,19 @@ class GroupedSMCPolicy(ScriptedPolicy):
         own, inbox = self.layout.own_measurements(obs), self._inbox(obs)
         sigma = None
         if any(lf is not None for lf in self._laplacians):
-            s = ctrl.loop_terms(own, inbox)["s"]
-            sigma = np.zeros_like(s)
-            for b, lf in enumerate(self._laplacians):
-                if lf is not None:  # as ASMCPolicy._step on its own world
-                    if obs.shape[-2] != lf.shape[0]:
-                        raise ValueError(f"observations: {obs.shape[-2]} agents per world, "
-                                         f"but follower_laplacian is for {lf.shape[0]}")
-                    sigma[b:b + 1] = paper_adaptation_signal(s[b:b + 1], lf)
+            for lf in self._laplacians:
+                if lf is not None and obs.shape[-2] != lf.shape[0]:
+                    raise ValueError(f"observations: {obs.shape[-2]} agents per world, "
+                                     f"but follower_laplacian is for {lf.shape[0]}")
+            sigma = self._centralised_signal
         terms = ctrl.compute(own, inbox, self.dt, sigma=sigma)
         return self._action(ctrl, terms, obs.shape[:-1]), terms
+
+    def _centralised_signal(self, s: np.ndarray) -> np.ndarray:
+        """The proof's ``(L^-T S)_i`` in the centralised worlds (0 elsewhere), each world
+        solved on its own as :meth:`ASMCPolicy._step` does."""
+        out = np.zeros_like(s)
+        for b, lf in enumerate(self._laplacians):
+            if lf is not None:
+                out[b:b + 1] = paper_adaptation_signal(s[b:b + 1], lf)
+        return out

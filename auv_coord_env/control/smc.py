@@ -59,7 +59,7 @@ rate, pitch, pitch rate, and as its two message floats its pitch reference
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -482,7 +482,9 @@ class GroupedSlidingModeController(SlidingModeController):
     All worlds share the nominal ``model`` and the :class:`DepthLoopGains` (else
     ``ValueError``); :class:`SMCGains` and :class:`AdaptationGains` (adaptive worlds)
     may differ per world.  ``compute(..., sigma=)``: the proof's signal ``(L^-T S)_i``,
-    (B, N), read in the worlds whose adaptation signal is ``"centralised"`` only.
+    (B, N) or a function of the surfaces giving it, read in the worlds whose adaptation
+    signal is ``"centralised"`` only.  (The base class's ``smc`` is unused: the gains are
+    the ``controllers``'.)
     """
 
     def __init__(self, controllers: Sequence[SlidingModeController]) -> None:
@@ -563,12 +565,17 @@ class GroupedSlidingModeController(SlidingModeController):
         inbox: Inbox,
         dt: float,
         *,
-        sigma: np.ndarray | None = None,
+        sigma: np.ndarray | Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> ControlTerms:
         """Each world's :meth:`SlidingModeController.compute` /
-        :meth:`AdaptiveSlidingModeController.compute`, in one pass."""
+        :meth:`AdaptiveSlidingModeController.compute`, in one pass.
+
+        ``sigma`` may also be a function of this step's surfaces ``s`` (B, N) (then the
+        loop terms are computed once, not once for sigma and once here)."""
         ex = self.state.extra
         tr = self.loop_terms(own, inbox)
+        if callable(sigma):
+            sigma = sigma(tr["s"])
         s = tr["s"]
         sw = self._switch(s)
         adaptive, fixed = bool(self._adaptive.any()), not bool(self._adaptive.all())
