@@ -195,3 +195,17 @@ def test_a_group_needs_a_shared_model_and_depth_loop():
     group = GroupedSlidingModeController([SlidingModeController(model)] * 2)
     with pytest.raises(ValueError, match="one world per"):
         group.reset((3, 3))
+
+
+def test_the_figure_worker_draws_the_serial_figures(tmp_path):
+    """reproduce() draws half the figures in a spawned process: the same files, byte for
+    byte, as drawing them all here."""
+    from auv_coord_env.experiments.reproduce import reproduce
+
+    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
+    reproduce(serial, duration=10.0, quiet=True, parallel=False)
+    reproduce(parallel, duration=10.0, quiet=True, parallel=True)
+    names = sorted(p.name for p in serial.iterdir())
+    assert len(names) == 7 and names == sorted(p.name for p in parallel.iterdir())
+    for name in names:
+        assert (serial / name).read_bytes() == (parallel / name).read_bytes(), name

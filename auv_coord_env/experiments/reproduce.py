@@ -28,6 +28,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -284,8 +287,11 @@ FIGURES = (
 )
 
 
-def plot_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
-    """Figures 4-9: SMC | adaptive SMC side by side; row 2 the boundary-layer variant."""
+def plot_figures(runs: dict[str, Trajectory], out: Path,
+                 names: Sequence[str] | None = None) -> list[Path]:
+    """Figures 4-9: SMC | adaptive SMC side by side; row 2 the boundary-layer variant.
+
+    ``names``: only these figures (file stems of :data:`FIGURES`); all if None."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -297,6 +303,8 @@ def plot_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
     ncols = max(len(row) for row in grid)
     paths = []
     for fname, title, ylabel, signal in FIGURES:
+        if names is not None and fname not in names:
+            continue
         fig, axes = plt.subplots(
             len(grid), ncols, figsize=(5.5 * ncols + 0.5, 3.4 * len(grid)), sharex=True,
             sharey="row", squeeze=False,
@@ -355,7 +363,10 @@ def initial_pitch_metrics(tr: Trajectory, rudder_limit: float, band: float = 0.0
 
 
 def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path,
-                  pitch_runs: dict[str, Trajectory] | None = None) -> dict:
+                  pitch_runs: dict[str, Trajectory] | None = None, *,
+                  figures: Sequence[str] | None = None) -> dict:
+    """metrics.json and the figures ``figures`` (:func:`plot_figures`' ``names``) in
+    ``out``; the metrics of ``runs`` by name."""
     out.mkdir(parents=True, exist_ok=True)
     limit = setup.plant.rudder_limit
     results = {name: trajectory_metrics(tr, limit) for name, tr in runs.items()}
@@ -397,18 +408,56 @@ def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path,
             "runs": {name: initial_pitch_metrics(tr, limit) for name, tr in pitch_runs.items()},
         }
     atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2))
-    plot_figures(runs, out)
+    plot_figures(runs, out, figures)
     return results
 
 
+def _load_plotting() -> None:
+    """A figure worker's first task: the imports, while the main process simulates."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+
+def _figure_worker() -> Executor | None:
+    """One spawned process that draws half the figures (about 0.8 s each, mostly
+    matplotlib's Python and Agg's rasterising of 6,000-sample lines) beside the main
+    process; None on a single core.  Spawned, not forked: the process has BLAS threads."""
+    if (os.cpu_count() or 1) < 2:
+        return None
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    pool.submit(_load_plotting)  # starts the process now
+    return pool
+
+
 def reproduce(
-    out: str | Path, *, duration: float = 300.0, dt: float = 0.05, quiet: bool = False
+    out: str | Path, *, duration: float = 300.0, dt: float = 0.05, quiet: bool = False,
+    parallel: bool = True,
 ) -> dict:
-    """Run Section 5 and write figures 4-9 and metrics.json into ``out``."""
+    """Run Section 5 and write figures 4-9 and metrics.json into ``out``.
+
+    ``parallel``: half the figures are drawn by a second (spawned) process, which loads
+    matplotlib while this one simulates (not on a single core)."""
     setup = PaperSetup(duration=duration, dt=dt)
-    runs = run_paper(setup)
-    pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
-    results = write_outputs(runs, setup, Path(out), pitch_runs)
+    worker = _figure_worker() if parallel else None
+    try:
+        runs = run_paper(setup)
+        names = [f[0] for f in FIGURES]
+        there = names[: len(names) // 2] if worker is not None else []
+        Path(out).mkdir(parents=True, exist_ok=True)
+        drawn = worker.submit(plot_figures, runs, Path(out), there) if worker else None
+        pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
+        results = write_outputs(runs, setup, Path(out), pitch_runs,
+                                figures=[n for n in names if n not in there])
+        if drawn is not None:
+            drawn.result()
+    finally:
+        if worker is not None:
+            worker.shutdown(cancel_futures=True)
     if not quiet:
         print(format_table(results))
         print(f"\nstarted at {math.degrees(INITIAL_PITCH):g} deg pitch (metrics.json "
