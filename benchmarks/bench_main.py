@@ -3,7 +3,9 @@
 * Reproduction: the paper's five controller runs one at a time on the numpy reference
   plant (the earlier ``sim.closed_loop`` path) against ``run_paper`` (the scripted
   policies through the env, all runs the worlds of one batched FleetCore on the compiled
-  plant).
+  plant), each world's policy its own controller (``grouped=False``, ``PerWorld``) and
+  all five as one batched controller with per-world gains (the default,
+  ``GroupedSMCPolicy``; tests/test_reproduce.py checks the two to 1e-12).
 * Benchmark: one policy's K seeded episodes of a fault scenario one world at a time
   (``batch=False``) against one batch of K worlds (the default), which fly the same
   episodes (tests/test_benchmark.py checks every metric to 1e-9).
@@ -12,6 +14,7 @@ CPU time of this process (``time.process_time``) and wall time, interleaved repe
 the machine is shared, so compare the ratios.  Usage::
 
     python benchmarks/bench_main.py [--duration 60] [--episodes 10] [--repeats 3]
+                                    [--only reproduction]
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default="paper_faults")
     ap.add_argument("--policy", default="asmc-bl")
+    ap.add_argument("--only", choices=("all", "reproduction"), default="all",
+                    help="'reproduction': the three reproduction cases only")
     args = ap.parse_args(argv)
 
     from auv_coord_env.dynamics import kernel
@@ -63,13 +68,17 @@ def main(argv: list[str] | None = None) -> int:
     cases = {
         "reproduction, 5 runs one at a time (numpy plant, closed loop)":
             lambda: reproduction_old(setup),
-        "reproduction, run_paper (env rollout, 5 worlds, compiled plant)":
+        "reproduction, run_paper per-world controllers (PerWorld, 5 worlds)":
+            lambda: run_paper(setup, grouped=False),
+        "reproduction, run_paper grouped controllers (one batched controller, 5 worlds)":
             lambda: run_paper(setup),
         f"benchmark {args.policy} x {args.scenario}, {args.episodes} episodes one at a time":
             lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=False),
         f"benchmark {args.policy} x {args.scenario}, {args.episodes} episodes as one batch":
             lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=True),
     }
+    if args.only == "reproduction":
+        cases = {k: v for k, v in cases.items() if k.startswith("reproduction")}
     for fn in cases.values():  # warm every path once (numba, imports)
         fn()
     times: dict[str, list[tuple[float, float]]] = {k: [] for k in cases}
@@ -87,9 +96,12 @@ def main(argv: list[str] | None = None) -> int:
         med[k] = (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
         print(f"| {k} | {med[k][0]:.2f} | {med[k][1]:.2f} |")
     keys = list(cases)
-    for a, b, what in ((0, 1, "reproduction"), (2, 3, "benchmark")):
+    pairs = [(0, 1, "reproduction, PerWorld"), (1, 2, "reproduction, grouped"),
+             (3, 4, "benchmark")]
+    for a, b, what in pairs[:len(keys) - 1]:
         ratio = np.array(med[keys[a]]) / np.array(med[keys[b]])
-        print(f"{what}: new path {ratio[0]:.1f}x faster (wall), {ratio[1]:.1f}x (CPU)")
+        print(f"{what}: {ratio[0]:.1f}x faster than the case above it (wall), "
+              f"{ratio[1]:.1f}x (CPU)")
     return 0
 
 

@@ -421,9 +421,10 @@ def _load_plotting() -> None:
 
 
 def _figure_worker() -> Executor | None:
-    """One spawned process that draws half the figures (about 0.8 s each, mostly
-    matplotlib's Python and Agg's rasterising of 6,000-sample lines) beside the main
-    process; None on a single core.  Spawned, not forked: the process has BLAS threads."""
+    """One spawned process beside the main one: it flies the initial-pitch runs and draws
+    half the figures (about 0.8 s each, mostly matplotlib's Python and Agg's rasterising
+    of 6,000-sample lines); None on a single core.  Spawned, not forked: the process has
+    BLAS threads."""
     if (os.cpu_count() or 1) < 2:
         return None
     import multiprocessing
@@ -440,17 +441,23 @@ def reproduce(
 ) -> dict:
     """Run Section 5 and write figures 4-9 and metrics.json into ``out``.
 
-    ``parallel``: half the figures are drawn by a second (spawned) process, which loads
-    matplotlib while this one simulates (not on a single core)."""
+    ``parallel``: a second (spawned) process loads matplotlib and flies the initial-pitch
+    runs while this one flies the paper's, then draws half the figures (not on a single
+    core; the same files as ``parallel=False``)."""
     setup = PaperSetup(duration=duration, dt=dt)
     worker = _figure_worker() if parallel else None
+    pitch_duration = min(duration, INITIAL_PITCH_DURATION)
     try:
+        # the worker flies the initial-pitch runs while this process flies the paper's
+        pitched = (worker.submit(run_initial_pitch, setup, duration=pitch_duration)
+                   if worker else None)
         runs = run_paper(setup)
         names = [f[0] for f in FIGURES]
         there = names[: len(names) // 2] if worker is not None else []
         Path(out).mkdir(parents=True, exist_ok=True)
         drawn = worker.submit(plot_figures, runs, Path(out), there) if worker else None
-        pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
+        pitch_runs = (pitched.result() if pitched is not None
+                      else run_initial_pitch(setup, duration=pitch_duration))
         results = write_outputs(runs, setup, Path(out), pitch_runs,
                                 figures=[n for n in names if n not in there])
         if drawn is not None:
