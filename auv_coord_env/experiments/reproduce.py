@@ -420,13 +420,10 @@ def _load_plotting() -> None:
     import matplotlib.pyplot
 
 
-def _figure_worker() -> Executor | None:
-    """One spawned process beside the main one: it flies the initial-pitch runs and draws
-    half the figures (about 0.8 s each, mostly matplotlib's Python and Agg's rasterising
-    of 6,000-sample lines); None on a single core.  Spawned, not forked: the process has
-    BLAS threads."""
-    if (os.cpu_count() or 1) < 2:
-        return None
+def _figure_worker() -> Executor:
+    """One spawned process beside the main one that draws half the figures (about 0.8 s
+    each, mostly matplotlib's Python and Agg's rasterising of 6,000-sample lines).
+    Spawned, not forked: this process has BLAS and numba threads."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -437,27 +434,26 @@ def _figure_worker() -> Executor | None:
 
 def reproduce(
     out: str | Path, *, duration: float = 300.0, dt: float = 0.05, quiet: bool = False,
-    parallel: bool = True,
+    parallel: bool | None = None,
 ) -> dict:
     """Run Section 5 and write figures 4-9 and metrics.json into ``out``.
 
-    ``parallel``: a second (spawned) process loads matplotlib and flies the initial-pitch
-    runs while this one flies the paper's, then draws half the figures (not on a single
-    core; the same files as ``parallel=False``)."""
+    ``parallel``: a second (spawned) process loads matplotlib while this one simulates,
+    then draws half the figures (the same files as ``parallel=False``).  None (default):
+    only if a core is free (2 cores or more, 1-minute load average <= cores - 1): the
+    worker's own imports cost about 1.5 s of CPU, which a busy machine pays in wall time."""
     setup = PaperSetup(duration=duration, dt=dt)
+    if parallel is None:  # a second process pays only with a free core
+        cores = os.cpu_count() or 1
+        parallel = cores >= 2 and os.getloadavg()[0] <= cores - 1
     worker = _figure_worker() if parallel else None
-    pitch_duration = min(duration, INITIAL_PITCH_DURATION)
     try:
-        # the worker flies the initial-pitch runs while this process flies the paper's
-        pitched = (worker.submit(run_initial_pitch, setup, duration=pitch_duration)
-                   if worker else None)
         runs = run_paper(setup)
         names = [f[0] for f in FIGURES]
         there = names[: len(names) // 2] if worker is not None else []
         Path(out).mkdir(parents=True, exist_ok=True)
         drawn = worker.submit(plot_figures, runs, Path(out), there) if worker else None
-        pitch_runs = (pitched.result() if pitched is not None
-                      else run_initial_pitch(setup, duration=pitch_duration))
+        pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
         results = write_outputs(runs, setup, Path(out), pitch_runs,
                                 figures=[n for n in names if n not in there])
         if drawn is not None:
