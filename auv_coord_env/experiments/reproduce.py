@@ -420,6 +420,17 @@ def _load_plotting() -> None:
     import matplotlib.pyplot
 
 
+def _free_core() -> bool:
+    """Two cores or more and a 1-minute load average that leaves one of them free (False
+    where the load average is unknown)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # not on every platform
+        return False
+    return cores >= 2 and load <= cores - 1
+
+
 def _figure_worker() -> Executor:
     """One spawned process beside the main one that draws half the figures (about 0.8 s
     each, mostly matplotlib's Python and Agg's rasterising of 6,000-sample lines).
@@ -444,8 +455,7 @@ def reproduce(
     worker's own imports cost about 1.5 s of CPU, which a busy machine pays in wall time."""
     setup = PaperSetup(duration=duration, dt=dt)
     if parallel is None:  # a second process pays only with a free core
-        cores = os.cpu_count() or 1
-        parallel = cores >= 2 and os.getloadavg()[0] <= cores - 1
+        parallel = _free_core()
     worker = _figure_worker() if parallel else None
     try:
         runs = run_paper(setup)
