@@ -28,6 +28,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -177,23 +180,37 @@ def setup_policies(setup: PaperSetup, core: FleetCore, variants: bool = True
 _SIGNALS = ("depth_error", "pitch_error", "surface", "theta_d", "theta_f")
 
 
-def run_paper(setup: PaperSetup | None = None, *, variants: bool = True
-              ) -> dict[str, Trajectory]:
+def run_paper(setup: PaperSetup | None = None, *, variants: bool = True,
+              grouped: bool = True) -> dict[str, Trajectory]:
     """Run every controller of the setup on the same plant; trajectories by name.
 
     The controllers fly as the scripted policies of the environment, each in one world
     of one batched :class:`~auv_coord_env.envs.core.FleetCore` (the rollout path of the
-    benchmark: :func:`~.rollout.rollout` with a :class:`~.rollout.PerWorld`)."""
+    benchmark: :func:`~.rollout.rollout`).  ``grouped`` (default): the worlds' policies
+    fly as one batched controller (``baselines.scripted.GroupedSMCPolicy``, per-world
+    gains); False: each policy on its own world (:class:`~.rollout.PerWorld`), the
+    same runs (``tests/test_reproduce.py``) at about twice the cost."""
+    from baselines.scripted import GroupedSMCPolicy  # top level: imported when run
+
     setup = setup or PaperSetup()
     probe = FleetCore(paper_config(setup), n_worlds=1)
     policies = setup_policies(setup, probe, variants)
     core = FleetCore(paper_config(setup), n_worlds=len(policies))
-    fleet = PerWorld(list(policies.values()))
+    fleet: GroupedSMCPolicy | PerWorld
+    if grouped:
+        group = GroupedSMCPolicy(list(policies.values()))
+        fleet = group
 
-    def signals() -> dict[str, np.ndarray]:
-        terms = [p.last_batch_terms for p in policies.values()]
-        return {k: np.concatenate([np.asarray(getattr(t, k)) for t in terms])
-                for k in _SIGNALS}
+        def signals() -> dict[str, np.ndarray]:
+            terms = group.last_batch_terms
+            return {k: np.asarray(getattr(terms, k)) for k in _SIGNALS}
+    else:
+        fleet = PerWorld(list(policies.values()))
+
+        def signals() -> dict[str, np.ndarray]:
+            terms = [p.last_batch_terms for p in policies.values()]
+            return {k: np.concatenate([np.asarray(getattr(t, k)) for t in terms])
+                    for k in _SIGNALS}
 
     ro = rollout(core, fleet, None, record_state=True, extras=signals)
     out = {}
@@ -270,8 +287,11 @@ FIGURES = (
 )
 
 
-def plot_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
-    """Figures 4-9: SMC | adaptive SMC side by side; row 2 the boundary-layer variant."""
+def plot_figures(runs: dict[str, Trajectory], out: Path,
+                 names: Sequence[str] | None = None) -> list[Path]:
+    """Figures 4-9: SMC | adaptive SMC side by side; row 2 the boundary-layer variant.
+
+    ``names``: only these figures (file stems of :data:`FIGURES`); all if None."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -283,6 +303,8 @@ def plot_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
     ncols = max(len(row) for row in grid)
     paths = []
     for fname, title, ylabel, signal in FIGURES:
+        if names is not None and fname not in names:
+            continue
         fig, axes = plt.subplots(
             len(grid), ncols, figsize=(5.5 * ncols + 0.5, 3.4 * len(grid)), sharex=True,
             sharey="row", squeeze=False,
@@ -341,7 +363,10 @@ def initial_pitch_metrics(tr: Trajectory, rudder_limit: float, band: float = 0.0
 
 
 def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path,
-                  pitch_runs: dict[str, Trajectory] | None = None) -> dict:
+                  pitch_runs: dict[str, Trajectory] | None = None, *,
+                  figures: Sequence[str] | None = None) -> dict:
+    """metrics.json and the figures ``figures`` (:func:`plot_figures`' ``names``) in
+    ``out``; the metrics of ``runs`` by name."""
     out.mkdir(parents=True, exist_ok=True)
     limit = setup.plant.rudder_limit
     results = {name: trajectory_metrics(tr, limit) for name, tr in runs.items()}
@@ -383,18 +408,69 @@ def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path,
             "runs": {name: initial_pitch_metrics(tr, limit) for name, tr in pitch_runs.items()},
         }
     atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2))
-    plot_figures(runs, out)
+    plot_figures(runs, out, figures)
     return results
 
 
+def _load_plotting() -> None:
+    """A figure worker's first task: the imports, while the main process simulates."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+
+def _free_core() -> bool:
+    """Two cores or more and a 1-minute load average that leaves one of them free (False
+    where the load average is unknown)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # not on every platform
+        return False
+    return cores >= 2 and load <= cores - 1
+
+
+def _figure_worker() -> Executor:
+    """One spawned process beside the main one that draws half the figures (about 0.8 s
+    each, mostly matplotlib's Python and Agg's rasterising of 6,000-sample lines).
+    Spawned, not forked: this process has BLAS and numba threads."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    pool.submit(_load_plotting)  # starts the process now
+    return pool
+
+
 def reproduce(
-    out: str | Path, *, duration: float = 300.0, dt: float = 0.05, quiet: bool = False
+    out: str | Path, *, duration: float = 300.0, dt: float = 0.05, quiet: bool = False,
+    parallel: bool | None = None,
 ) -> dict:
-    """Run Section 5 and write figures 4-9 and metrics.json into ``out``."""
+    """Run Section 5 and write figures 4-9 and metrics.json into ``out``.
+
+    ``parallel``: a second (spawned) process loads matplotlib while this one simulates,
+    then draws half the figures (the same files as ``parallel=False``).  None (default):
+    only if a core is free (2 cores or more, 1-minute load average <= cores - 1): the
+    worker's own imports cost about 1.5 s of CPU, which a busy machine pays in wall time."""
     setup = PaperSetup(duration=duration, dt=dt)
-    runs = run_paper(setup)
-    pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
-    results = write_outputs(runs, setup, Path(out), pitch_runs)
+    if parallel is None:  # a second process pays only with a free core
+        parallel = _free_core()
+    worker = _figure_worker() if parallel else None
+    try:
+        runs = run_paper(setup)
+        names = [f[0] for f in FIGURES]
+        there = names[: len(names) // 2] if worker is not None else []
+        Path(out).mkdir(parents=True, exist_ok=True)
+        drawn = worker.submit(plot_figures, runs, Path(out), there) if worker else None
+        pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
+        results = write_outputs(runs, setup, Path(out), pitch_runs,
+                                figures=[n for n in names if n not in there])
+        if drawn is not None:
+            drawn.result()
+    finally:
+        if worker is not None:
+            worker.shutdown(cancel_futures=True)
     if not quiet:
         print(format_table(results))
         print(f"\nstarted at {math.degrees(INITIAL_PITCH):g} deg pitch (metrics.json "
