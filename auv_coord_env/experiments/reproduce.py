@@ -57,6 +57,7 @@ from .rollout import PerWorld, rollout
 __all__ = [
     "MODEL_UNCERTAINTY",
     "PaperSetup",
+    "minmax_decimate",
     "paper_config",
     "reaching_time",
     "reproduce",
@@ -287,11 +288,68 @@ FIGURES = (
 )
 
 
+def minmax_decimate(x: np.ndarray, y: np.ndarray, n_buckets: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of the line ``(x, y)`` that draw its envelope at ``n_buckets`` columns.
+
+    Why: the ``sgn`` laws' rudder, surfaces and errors chatter from sample to sample, so
+    matplotlib's path simplification cannot shorten their 6,000-sample lines and Agg
+    rasterises every up-and-down stroke, most of them over the same pixel column.  Min-max
+    decimation (the usual technique of plotting tools for dense signals) splits the x
+    range ``[x[0], x[-1]]`` into ``n_buckets`` equal buckets and keeps, in each, the first,
+    the minimum, the maximum and the last sample, in their time order.  With a bucket no
+    wider than a pixel column the drawn line covers the same columns over the same
+    vertical extent (each bucket's min and max, and the original segments between
+    neighbouring buckets, from last to first); only the overdraw inside a column goes.
+
+    ``x`` must be non-decreasing.  The line is returned unchanged (the same arrays) where
+    it has at most ``4 * n_buckets`` samples (nothing to gain), where a value is not
+    finite (NaN has no min/max order) or where ``x`` spans no range."""
+    x, y = np.asarray(x), np.asarray(y)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"minmax_decimate: x and y must be 1-D of one length, got "
+                         f"{x.shape} and {y.shape}")
+    if n_buckets < 1:
+        raise ValueError(f"minmax_decimate: n_buckets must be >= 1, got {n_buckets}")
+    n = len(x)
+    if n <= 4 * n_buckets or not (np.isfinite(x).all() and np.isfinite(y).all()):
+        return x, y
+    span = float(x[-1] - x[0])
+    if not span > 0:
+        return x, y
+    bucket = np.minimum(((x - x[0]) * (n_buckets / span)).astype(np.int64), n_buckets - 1)
+    starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
+    ends = np.r_[starts[1:], n] - 1
+    order = np.lexsort((y, bucket))  # by bucket, then by value: a bucket's min first
+    keep = np.unique(np.concatenate([starts, ends, order[starts], order[ends]]))
+    return x[keep], y[keep]
+
+
+def _decimate_lines(fig: Any, dpi: float) -> None:
+    """:func:`minmax_decimate` every line of ``fig`` to its axes' width in pixels at
+    ``dpi`` (after the layout, which fixes the widths; the kept min and max and the
+    endpoints leave the autoscaled limits as they were)."""
+    for ax in fig.axes:
+        columns = max(1, math.ceil(ax.bbox.width * dpi / fig.dpi))
+        for line in ax.get_lines():
+            x, y = line.get_xdata(orig=True), line.get_ydata(orig=True)
+            if np.ndim(x) == 1 and np.shape(x) == np.shape(y) and len(x) > 4 * columns:
+                line.set_data(*minmax_decimate(np.asarray(x, float),
+                                               np.asarray(y, float), columns))
+
+
+#: The resolution of the figures [dots per inch].
+FIGURE_DPI = 110
+
+
 def plot_figures(runs: dict[str, Trajectory], out: Path,
-                 names: Sequence[str] | None = None) -> list[Path]:
+                 names: Sequence[str] | None = None, *, decimate: bool = True) -> list[Path]:
     """Figures 4-9: SMC | adaptive SMC side by side; row 2 the boundary-layer variant.
 
-    ``names``: only these figures (file stems of :data:`FIGURES`); all if None."""
+    ``names``: only these figures (file stems of :data:`FIGURES`); all if None.
+    ``decimate``: draw each dense line through :func:`minmax_decimate` with one bucket
+    per pixel column of its axes (the same envelope at the figure's resolution, about
+    a third of the samples); False: every sample."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -327,8 +385,10 @@ def plot_figures(runs: dict[str, Trajectory], out: Path,
             axes[r][0].legend(fontsize=8, loc="best")
         fig.suptitle(f"{title} (Wang & Zhang 2018, Fig. {fname[3]})")
         fig.tight_layout()
+        if decimate:
+            _decimate_lines(fig, FIGURE_DPI)
         path = out / f"{fname}.png"
-        atomic_savefig(fig, path, dpi=110)
+        atomic_savefig(fig, path, dpi=FIGURE_DPI)
         plt.close(fig)
         paths.append(path)
     return paths
