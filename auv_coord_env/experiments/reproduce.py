@@ -58,6 +58,7 @@ __all__ = [
     "MODEL_UNCERTAINTY",
     "PaperSetup",
     "minmax_decimate",
+    "minmax_indices",
     "paper_config",
     "reaching_time",
     "reproduce",
@@ -288,6 +289,20 @@ FIGURES = (
 )
 
 
+def minmax_indices(bucket: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The indices, ascending, of each bucket's first, minimum, maximum and last sample
+    of ``y``; ``bucket``: each sample's bucket, an integer array, non-decreasing (a
+    bucket's samples are contiguous) and finite ``y`` (see :func:`minmax_decimate`)."""
+    bucket, y = np.asarray(bucket), np.asarray(y)
+    n = len(y)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
+    ends = np.r_[starts[1:], n] - 1
+    order = np.lexsort((y, bucket))  # by bucket, then by value: a bucket's min first
+    return np.unique(np.concatenate([starts, ends, order[starts], order[ends]]))
+
+
 def minmax_decimate(x: np.ndarray, y: np.ndarray, n_buckets: int
                     ) -> tuple[np.ndarray, np.ndarray]:
     """The samples of the line ``(x, y)`` that draw its envelope at ``n_buckets`` columns.
@@ -297,10 +312,11 @@ def minmax_decimate(x: np.ndarray, y: np.ndarray, n_buckets: int
     rasterises every up-and-down stroke, most of them over the same pixel column.  Min-max
     decimation (the usual technique of plotting tools for dense signals) splits the x
     range ``[x[0], x[-1]]`` into ``n_buckets`` equal buckets and keeps, in each, the first,
-    the minimum, the maximum and the last sample, in their time order.  With a bucket no
-    wider than a pixel column the drawn line covers the same columns over the same
-    vertical extent (each bucket's min and max, and the original segments between
-    neighbouring buckets, from last to first); only the overdraw inside a column goes.
+    the minimum, the maximum and the last sample, in their time order
+    (:func:`minmax_indices`).  Where the buckets are the pixel columns (as
+    :func:`plot_figures` makes them) the drawn line covers the same columns over the same
+    vertical extent (each column's min and max, and the original segments between
+    neighbouring columns, from last to first); only the overdraw inside a column goes.
 
     ``x`` must be non-decreasing.  The line is returned unchanged (the same arrays) where
     it has at most ``4 * n_buckets`` samples (nothing to gain), where a value is not
@@ -311,31 +327,37 @@ def minmax_decimate(x: np.ndarray, y: np.ndarray, n_buckets: int
                          f"{x.shape} and {y.shape}")
     if n_buckets < 1:
         raise ValueError(f"minmax_decimate: n_buckets must be >= 1, got {n_buckets}")
-    n = len(x)
-    if n <= 4 * n_buckets or not (np.isfinite(x).all() and np.isfinite(y).all()):
+    if len(x) <= 4 * n_buckets or not (np.isfinite(x).all() and np.isfinite(y).all()):
         return x, y
     span = float(x[-1] - x[0])
     if not span > 0:
         return x, y
     bucket = np.minimum(((x - x[0]) * (n_buckets / span)).astype(np.int64), n_buckets - 1)
-    starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
-    ends = np.r_[starts[1:], n] - 1
-    order = np.lexsort((y, bucket))  # by bucket, then by value: a bucket's min first
-    keep = np.unique(np.concatenate([starts, ends, order[starts], order[ends]]))
+    keep = minmax_indices(bucket, y)
     return x[keep], y[keep]
 
 
 def _decimate_lines(fig: Any, dpi: float) -> None:
-    """:func:`minmax_decimate` every line of ``fig`` to its axes' width in pixels at
-    ``dpi`` (after the layout, which fixes the widths; the kept min and max and the
-    endpoints leave the autoscaled limits as they were)."""
+    """Min-max decimate every dense line of ``fig`` to the pixel columns it is drawn in
+    at ``dpi`` (:func:`minmax_indices`, one bucket per column).  Call it after the
+    layout, which fixes the axes' positions: the kept samples include each line's
+    endpoints and its min and max, so the autoscaled limits stay as they were."""
     for ax in fig.axes:
-        columns = max(1, math.ceil(ax.bbox.width * dpi / fig.dpi))
+        ax.get_xlim()  # settles a pending autoscale: transData is final
         for line in ax.get_lines():
-            x, y = line.get_xdata(orig=True), line.get_ydata(orig=True)
-            if np.ndim(x) == 1 and np.shape(x) == np.shape(y) and len(x) > 4 * columns:
-                line.set_data(*minmax_decimate(np.asarray(x, float),
-                                               np.asarray(y, float), columns))
+            x = np.asarray(line.get_xdata(orig=True), float)
+            y = np.asarray(line.get_ydata(orig=True), float)
+            if x.ndim != 1 or x.shape != y.shape or len(x) < 8:
+                continue
+            if not (np.isfinite(x).all() and np.isfinite(y).all()):
+                continue
+            px = ax.transData.transform(np.column_stack([x, y]))[:, 0] * (dpi / fig.dpi)
+            column = np.floor(px).astype(np.int64)
+            if np.any(np.diff(column) < 0):  # x not increasing on screen: leave it
+                continue
+            keep = minmax_indices(column, y)
+            if len(keep) < len(x):
+                line.set_data(x[keep], y[keep])
 
 
 #: The resolution of the figures [dots per inch].
@@ -347,9 +369,9 @@ def plot_figures(runs: dict[str, Trajectory], out: Path,
     """Figures 4-9: SMC | adaptive SMC side by side; row 2 the boundary-layer variant.
 
     ``names``: only these figures (file stems of :data:`FIGURES`); all if None.
-    ``decimate``: draw each dense line through :func:`minmax_decimate` with one bucket
-    per pixel column of its axes (the same envelope at the figure's resolution, about
-    a third of the samples); False: every sample."""
+    ``decimate``: draw each dense line through min-max decimation with one bucket per
+    pixel column it spans (:func:`minmax_decimate`: the same envelope at the figure's
+    resolution, from at most 4 samples a column); False: every sample."""
     import matplotlib
 
     matplotlib.use("Agg")
