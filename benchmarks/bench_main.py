@@ -6,6 +6,9 @@
   plant), each world's policy its own controller (``grouped=False``, ``PerWorld``) and
   all five as one batched controller with per-world gains (the default,
   ``GroupedSMCPolicy``; tests/test_reproduce.py checks the two to 1e-12).
+* Figures: ``plot_figures`` (figures 4-9 of the reproduction, 6 PNGs) of one set of
+  ``run_paper`` runs, every sample drawn (``decimate=False``) against min-max decimated
+  to the pixel columns (the default).
 * Benchmark: one policy's K seeded episodes of a fault scenario one world at a time
   (``batch=False``) against one batch of K worlds (the default), which fly the same
   episodes (tests/test_benchmark.py checks every metric to 1e-9).
@@ -14,7 +17,7 @@ CPU time of this process (``time.process_time``) and wall time, interleaved repe
 the machine is shared, so compare the ratios.  Usage::
 
     python benchmarks/bench_main.py [--duration 60] [--episodes 10] [--repeats 3]
-                                    [--only reproduction]
+                                    [--only reproduction|figures]
 """
 
 from __future__ import annotations
@@ -23,8 +26,11 @@ import argparse
 import dataclasses
 import os
 import platform
+import shutil
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -54,17 +60,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default="paper_faults")
     ap.add_argument("--policy", default="asmc-bl")
-    ap.add_argument("--only", choices=("all", "reproduction"), default="all",
-                    help="'reproduction': the three reproduction cases only")
+    ap.add_argument("--only", choices=("all", "reproduction", "figures"), default="all",
+                    help="'reproduction': the reproduction and figure cases only; "
+                         "'figures': the two figure cases only")
     args = ap.parse_args(argv)
 
     from auv_coord_env.dynamics import kernel
     from auv_coord_env.experiments import benchmark as bm
-    from auv_coord_env.experiments.reproduce import PaperSetup, run_paper
+    from auv_coord_env.experiments.reproduce import PaperSetup, plot_figures, run_paper
 
     kernel.warmup()
     setup = dataclasses.replace(PaperSetup(), duration=args.duration)
     sc = bm.resolve_scenario(args.scenario).with_duration(args.duration)
+    runs = run_paper(setup)  # the figures' input
+    figdir = Path(tempfile.mkdtemp(prefix="bench_main_figures_"))
     cases = {
         "reproduction, 5 runs one at a time (numpy plant, closed loop)":
             lambda: reproduction_old(setup),
@@ -72,13 +81,18 @@ def main(argv: list[str] | None = None) -> int:
             lambda: run_paper(setup, grouped=False),
         "reproduction, run_paper grouped controllers (one batched controller, 5 worlds)":
             lambda: run_paper(setup),
+        "figures, plot_figures every sample (decimate=False, 6 PNGs)":
+            lambda: plot_figures(runs, figdir, decimate=False),
+        "figures, plot_figures min-max decimated to pixel columns (6 PNGs)":
+            lambda: plot_figures(runs, figdir),
         f"benchmark {args.policy} x {args.scenario}, {args.episodes} episodes one at a time":
             lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=False),
         f"benchmark {args.policy} x {args.scenario}, {args.episodes} episodes as one batch":
             lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=True),
     }
-    if args.only == "reproduction":
-        cases = {k: v for k, v in cases.items() if k.startswith("reproduction")}
+    if args.only != "all":
+        prefixes = ("figures",) if args.only == "figures" else ("reproduction", "figures")
+        cases = {k: v for k, v in cases.items() if k.startswith(prefixes)}
     for fn in cases.values():  # warm every path once (numba, imports)
         fn()
     times: dict[str, list[tuple[float, float]]] = {k: [] for k in cases}
@@ -95,13 +109,21 @@ def main(argv: list[str] | None = None) -> int:
     for k, v in times.items():
         med[k] = (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
         print(f"| {k} | {med[k][0]:.2f} | {med[k][1]:.2f} |")
-    keys = list(cases)
-    pairs = [(0, 1, "reproduction, PerWorld"), (1, 2, "reproduction, grouped"),
-             (3, 4, "benchmark")]
-    for a, b, what in pairs[:len(keys) - 1]:
-        ratio = np.array(med[keys[a]]) / np.array(med[keys[b]])
+    pairs = [("reproduction, 5 runs", "reproduction, run_paper per", "reproduction, PerWorld"),
+             ("reproduction, run_paper per", "reproduction, run_paper grouped",
+              "reproduction, grouped"),
+             ("figures, plot_figures every", "figures, plot_figures min-max",
+              "figures, decimated"),
+             ("benchmark", "benchmark", "benchmark")]
+    for old, new, what in pairs:
+        ka = next((k for k in cases if k.startswith(old)), None)
+        kb = next((k for k in reversed(cases) if k.startswith(new)), None)
+        if ka is None or kb is None or ka == kb:
+            continue
+        ratio = np.array(med[ka]) / np.array(med[kb])
         print(f"{what}: {ratio[0]:.1f}x faster than the case above it (wall), "
               f"{ratio[1]:.1f}x (CPU)")
+    shutil.rmtree(figdir, ignore_errors=True)
     return 0
 
 
