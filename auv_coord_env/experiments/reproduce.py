@@ -407,6 +407,10 @@ def plot_figures(runs: dict[str, Trajectory], out: Path,
             axes[r][0].legend(fontsize=8, loc="best")
         fig.suptitle(f"{title} (Wang & Zhang 2018, Fig. {fname[3]})")
         fig.tight_layout()
+        # tight_layout leaves a placeholder layout engine, for which savefig first draws
+        # the whole figure without rendering (ticks, text: ~0.15 s a figure); the
+        # layout is done, so drop it (the same PNG bytes)
+        fig.set_layout_engine(None)
         if decimate:
             _decimate_lines(fig, FIGURE_DPI)
         path = out / f"{fname}.png"
