@@ -401,3 +401,18 @@ def test_shipped_fault_trained_model_flies_a_faulty_paper_env():
         obs, _, terms, _, _ = env.step(pol.act(obs))
         assert not any(terms.values())
     assert all(np.isfinite(o).all() for o in obs.values())
+
+
+def test_the_final_evaluation_observes_the_paper_as_the_run_was_trained(tmp_path):
+    """A run trained with observation keys (a fixed n_slots, the integral memory) is
+    evaluated on the paper scenario with the same keys (it crashed on the paper's own
+    K = 2 layout before): eval.yaml records them."""
+    import yaml
+
+    keys = {"n_slots": 3, "message_dim": 0, "observation_memory": "integral"}
+    res = rl.train("ppo", MA, 64, 0, tmp_path / "k3", n_envs=2, hyperparams=TINY_PPO,
+                   env_kwargs={"episode_steps": 20, **keys}, progress_bar=False,
+                   tensorboard=False)
+    doc = yaml.safe_load((tmp_path / "k3" / "eval.yaml").read_text())
+    assert doc["env_kwargs"] == {"preset": "paper", **keys}
+    assert res.eval is not None and res.eval["duration"] > 0.0  # (an untrained policy may end early)

@@ -67,11 +67,15 @@ from ..validation import finite, integer, real
 from .task import OBSERVATION_MEMORIES, REWARD_MODELS, RewardWeights
 
 __all__ = ["ALTERNATIVE_KEYS", "FAULT_KEYS", "MAX_EPISODE_STEPS", "MAX_MESSAGE_DIM", "MAX_SLOTS",
-           "MAX_SUBSTEPS", "MAX_VEHICLES", "PRESETS", "RENDER_MODES", "EnvConfig", "Scenario",
-           "load_scenario"]
+           "MAX_SUBSTEPS", "MAX_VEHICLES", "OBSERVATION_KEYS", "PRESETS", "RENDER_MODES",
+           "EnvConfig", "Scenario", "load_scenario"]
 
 #: The config keys of the fault models (all off by default).
 FAULT_KEYS = ("link_faults", "topology", "disturbances", "model_mismatch")
+#: The config keys that fix the observation a policy was trained on and change nothing
+#: of the physics: every evaluation of a trained policy (the run's own, the benchmark's)
+#: applies the run's values of them to the scenario it flies.
+OBSERVATION_KEYS = ("n_slots", "message_dim", "observation_memory")
 
 #: Upper bounds of the sizes the config sets (the arrays they size are allocated up
 #: front: the (2, E + 1) depth schedule, the dense (N+1, N+1) graph, the (B, N, obs_dim)

@@ -68,7 +68,7 @@ import numpy as np
 from .. import metrics
 from ..distributed import run_tasks  # imports ray only when given an address
 from ..dynamics.vehicle import Vehicle, get_vehicle
-from ..envs.config import EnvConfig, load_scenario
+from ..envs.config import OBSERVATION_KEYS, EnvConfig, load_scenario
 from ..envs.core import FleetCore
 from ..files import atomic_savefig, atomic_write, atomic_write_text, list_scenarios
 from ..streams import WorldStreams
@@ -312,10 +312,8 @@ class PolicySpec:
         if self.learned and self._learned is not None and self._learned.config is not None:
             tc = self._learned.config
             # the observation keys the policy was trained with (a fixed n_slots, the
-            # memory: rl.dagger.OBSERVATION_KEYS); they change what the agents observe,
-            # not the physics
-            keys = {k: tc.env_kwargs[k] for k in ("n_slots", "message_dim",
-                                                  "observation_memory")
+            # memory); they change what the agents observe, not the physics
+            keys = {k: tc.env_kwargs[k] for k in OBSERVATION_KEYS
                     if k in tc.env_kwargs and getattr(config, k) != tc.env_kwargs[k]}
             if not tc.multi_agent and config.message_dim != 0:
                 keys["message_dim"] = 0

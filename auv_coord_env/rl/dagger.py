@@ -48,15 +48,12 @@ from typing import Any
 
 import numpy as np
 
-from ..envs.config import EnvConfig
+from ..envs.config import OBSERVATION_KEYS, EnvConfig
 from ..envs.core import FleetCore
 from .randomisation import DomainRandomisation
 
-__all__ = ["OBSERVATION_KEYS", "DaggerSettings", "Student", "train_dagger"]
+__all__ = ["DaggerSettings", "Student", "train_dagger"]
 
-#: The config keys that fix the observation a policy was trained on: the benchmark
-#: applies them (from ``config.yaml``'s ``env_kwargs``) to every scenario it flies.
-OBSERVATION_KEYS = ("n_slots", "message_dim", "observation_memory")
 
 _ROOT = Path(__file__).resolve().parents[2]
 

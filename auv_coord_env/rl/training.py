@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..envs.config import OBSERVATION_KEYS
 from ..files import atomic_write
 from .config import ALGOS, TrainConfig, resolve_config
 from .policy import (
@@ -382,7 +383,10 @@ def train(
     if eval_freq and not cfg.multi_agent:
         raise ValueError(f"eval_freq: the paper evaluation needs env 'auv_coord_v0', got {env!r}")
     final_eval = cfg.multi_agent if final_eval is None else bool(final_eval)
-    eval_kwargs = dict(eval_env_kwargs or {"preset": "paper"})
+    # the paper scenario, observed as in training (a fixed n_slots, the memory)
+    eval_kwargs = dict(eval_env_kwargs or {
+        "preset": "paper", **{k: cfg.env_kwargs[k] for k in OBSERVATION_KEYS
+                              if k in cfg.env_kwargs}})
     out = Path(out)
     if (out / MODEL_FILE).exists() and not (overwrite or resume is not None):
         raise FileExistsError(f"{str(out / MODEL_FILE)!r} exists; pass overwrite=True "
