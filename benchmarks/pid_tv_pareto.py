@@ -19,6 +19,7 @@ from auv_coord_env.control.pid import PIDGains
 from auv_coord_env.envs.config import EnvConfig
 from auv_coord_env.envs.core import FleetCore
 from auv_coord_env.experiments.rollout import PerWorld, rollout
+from baselines import make_policy
 from baselines.pid import PIDPolicy
 
 K_P = (0.15, 0.05, 0.02, 0.01, 0.005)
@@ -28,20 +29,24 @@ K_INNER = (1.0, 0.25, 0.05)
 def main() -> None:
     cfg = EnvConfig.from_kwargs(preset="paper")
     cands = [PIDGains(k_p=kp, k_theta=k, k_q=k) for kp in K_P for k in K_INNER]
-    core = FleetCore(cfg, n_worlds=len(cands))
+    # one world per gain set, and the boundary-layer ASMC (the reference) in one more
+    core = FleetCore(cfg, n_worlds=len(cands) + 1)
     limit = cfg.vehicles[0].rudder_limit
-    policies = [PIDPolicy(model=cfg.vehicles[0], layout=core.layout, dt=cfg.control_dt,
-                          rudder_limit=limit, pid=g) for g in cands]
+    policies: list = [PIDPolicy(model=cfg.vehicles[0], layout=core.layout, dt=cfg.control_dt,
+                                rudder_limit=limit, pid=g) for g in cands]
+    policies.append(make_policy("asmc-bl", core.layout, model=cfg.vehicles[0],
+                                dt=cfg.control_dt, rudder_limit=limit))
     episodes = rollout(core, PerWorld(policies), np.random.default_rng(0),
-                       seeds=[0] * len(cands)).episodes()
+                       seeds=[0] * (len(cands) + 1)).episodes()
     print("| k_p [1/s] | k_theta = k_q | IAE [m s] | rudder TV [deg] | max abs rudder [deg] "
           "| final error [m] |")
     print("|---|---|---|---|---|---|")
-    for g, ep in zip(cands, episodes):
+    for g, ep in zip([*cands, None], episodes):
         m = metrics.episode_metrics(ep.t, ep.depth, ep.desired_depth, ep.pitch, ep.rudder,
                                     terminated=ep.termination_reason is not None,
                                     steps=ep.steps, settle_band=0.2, delta_max=limit)
-        print(f"| {g.k_p:g} | {g.k_theta:g} | {m['depth_iae_m_s']:.0f} | "
+        label = "ASMC-bl (reference) | -" if g is None else f"{g.k_p:g} | {g.k_theta:g}"
+        print(f"| {label} | {m['depth_iae_m_s']:.0f} | "
               f"{m['rudder_total_variation_deg']:.2f} | {m['max_abs_rudder_deg']:.2f} | "
               f"{m['final_depth_error_m']:.3f} |")
 

@@ -94,3 +94,19 @@ def test_bench_script_quick_run_writes_results(tmp_path):
         assert pr["step_s"] > 0 and all(v > 0 for v in pr["phases_s"].values())
     text = (tmp_path / "RESULTS.md").read_text()
     assert "## One world, 3 agents" in text and re.search(r"python \d", text)
+
+
+def test_pid_tv_pareto_no_pid_gain_set_is_both_as_smooth_and_as_fast_as_asmc_bl(capsys):
+    """docs/training.md's reading of benchmarks/pid_tv_pareto.py: on ``paper`` no PID gain
+    set of the grid has both a rudder TV and a depth IAE at or below ASMC-bl's, while
+    the tuned default is faster than ASMC-bl (so the script measures a real trade-off)."""
+    _load("pid_tv_pareto").main()
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in capsys.readouterr().out.splitlines()
+            if line.startswith("| ") and not line.startswith("| k_p")]
+    ref = [r for r in rows if r[0].startswith("ASMC-bl")]
+    pid = [r for r in rows if not r[0].startswith("ASMC-bl")]
+    assert len(ref) == 1 and len(pid) == 15
+    iae_ref, tv_ref = float(ref[0][2]), float(ref[0][3])
+    assert float(pid[0][2]) < iae_ref  # the tuned defaults (first row)
+    assert not [r for r in pid if float(r[2]) <= iae_ref and float(r[3]) <= tv_ref]

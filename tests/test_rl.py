@@ -415,4 +415,4 @@ def test_the_final_evaluation_observes_the_paper_as_the_run_was_trained(tmp_path
                    tensorboard=False)
     doc = yaml.safe_load((tmp_path / "k3" / "eval.yaml").read_text())
     assert doc["env_kwargs"] == {"preset": "paper", **keys}
-    assert res.eval is not None and res.eval["duration"] > 0.0  # (an untrained policy may end early)
+    assert res.eval is not None and res.eval["duration"] > 0.0  # untrained: may end early

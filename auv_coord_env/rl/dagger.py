@@ -22,12 +22,13 @@ Per iteration ``i`` (Ross et al. 2011, DAgger):
    by mean squared error on the whole aggregate (``epochs`` passes, Adam).
 
 After the last iteration, ``polish_epochs`` more passes on the final aggregate with the
-learning rate decayed geometrically to ``polish_final_lr``.  Why: the integral action is
-a small part of the teacher's rudder (``k_theta k_i / V``, about 2.5e-3 of the rudder
-range per m s of integrated error), well inside the minibatch noise of a fit at a
-constant 1e-3.  Without the polish the cloned integral gain came out 4-5x weaker than
-the PID's (measured on ``cycles20_faults``, where it left a 0.1-0.3 m offset at the
-end); ``docs/training.md`` has the figures.
+learning rate decayed geometrically to ``polish_final_lr``.  Why: a steady rudder error
+of the clone is cancelled only by its integral memory, slowly, and the PID's integral
+term is small (about 6e-4 of the rudder range per m s of integrated error, measured).
+The earlier recipe (4 iterations x 3 scenarios, no polish) left a steady bias of +4.6e-3
+of the range against the teacher on ``cycles20_faults`` (its link delay), a 0.1-0.3 m
+offset at the end of the episode and 30 % success there; polish and 6 scenarios per
+iteration brought the bias under 3e-4 for three seeds (``docs/training.md``).
 
 Run: ``python -m auv_coord_env.rl.dagger --seed 0 --out runs/dagger_s0`` (options:
 ``--help``).  Writes ``model.zip``, ``config.yaml`` (a :class:`~.config.TrainConfig`
@@ -64,8 +65,8 @@ class DaggerSettings:
 
     seed: int = 0
     randomisation: str = str(_ROOT / "configs" / "dr_fleet.yaml")
-    iterations: int = 4
-    configs_per_iter: int = 3
+    iterations: int = 5
+    configs_per_iter: int = 6
     worlds: int = 32  # a step costs about the same for 2 or 32 worlds (measured)
     episode_duration: float = 160.0  # the transient, a hold, most of the schedules' ramps
     subsample: int = 20
@@ -73,7 +74,7 @@ class DaggerSettings:
     epochs: int = 4
     batch_size: int = 512
     learning_rate: float = 1e-3
-    polish_epochs: int = 0  # passes after the last iteration, at a decaying rate
+    polish_epochs: int = 12  # passes after the last iteration, at a decaying rate
     polish_final_lr: float = 1e-5
     own_sizes: tuple[int, ...] = (64, 64)
     slot_sizes: tuple[int, ...] = (32, 32)
