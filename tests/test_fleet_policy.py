@@ -99,7 +99,9 @@ def test_the_shipped_fleet_policy_flies_every_shipped_scenario(fleet, name):
 @pytest.mark.slow
 def test_the_shipped_fleet_policy_on_the_goal_scenarios():
     """The goals measured in docs/training.md (``auv-coord benchmark --episodes 10
-    --seed 0``): no termination anywhere and depth IAE <= ASMC-bl's on every scenario."""
+    --seed 0``): no termination anywhere, success >= 95 % and depth IAE <= ASMC-bl's on
+    every scenario; rudder TV <= ASMC-bl's on the four noisy ones (the two noise-free ones
+    miss it, docs/training.md)."""
     from auv_coord_env.experiments.benchmark import run_benchmark
 
     scenarios = ("paper", "paper_uncertain", "paper_faults", "chain5_faults",
@@ -112,3 +114,7 @@ def test_the_shipped_fleet_policy_on_the_goal_scenarios():
         assert len(mine) == 10 and not any(r["terminated"] for r in mine), sc
         assert np.mean([r["depth_iae_m_s"] for r in mine]) <= \
             np.mean([r["depth_iae_m_s"] for r in ref]), sc
+        assert np.mean([r["success"] for r in mine]) >= 0.95, sc
+        if sc not in ("paper", "paper_uncertain"):
+            assert np.mean([r["rudder_total_variation_deg"] for r in mine]) <= \
+                np.mean([r["rudder_total_variation_deg"] for r in ref]), sc
