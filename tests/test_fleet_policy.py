@@ -76,7 +76,9 @@ def test_the_polish_passes_decay_the_learning_rate_and_fit_the_aggregate_closer(
                                       episode_duration=2.0, epochs=1, subsample=4,
                                       polish_epochs=2), tmp_path / "run")
     assert log["polish"]["epochs"] == 2 and np.isfinite(log["polish"]["loss"])
-    assert 0.0 < log["cpu_time_s"] and 0.0 < log["wall_time_s"]
+    # the run's CPU and wall time are logged (rounded to 0.1 s: a tiny run may show 0.0)
+    assert all(isinstance(log[k], float) and log[k] >= 0.0
+               for k in ("cpu_time_s", "wall_time_s"))
 
 
 @pytest.fixture(scope="module")
