@@ -212,8 +212,11 @@ class FleetVectorEnv(VectorEnv):
         return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
+        # getattr: gymnasium's __del__ closes an env whose __init__ raised (a bad
+        # argument) before the renderer existed
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()
             self._renderer = None
 
     def __getstate__(self) -> dict[str, Any]:
