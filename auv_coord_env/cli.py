@@ -325,7 +325,12 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     import shlex
     from pathlib import Path
 
-    from .experiments.benchmark import format_summary, run_benchmark
+    from .experiments.benchmark import (
+        LEARNED_PREFIXES,
+        format_summary,
+        run_benchmark,
+        split_names,
+    )
 
     command = shlex.join(["auv-coord", *(sys.argv[1:] if argv is None else argv)])
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr))
@@ -336,8 +341,8 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
         print(f"auv-coord {args.command}: error: {str(marker)!r} exists; pass --overwrite or "
               "another --out", file=sys.stderr)
         return 2
-    if any(name.split(":", 1)[0] in ("ppo", "sac", "rllib")
-           for name in str(args.policies).split(",")):
+    if any(str(name).split(":", 1)[0] in LEARNED_PREFIXES
+           for name in split_names(args.policies)):
         try:
             import torch
         except ImportError:
