@@ -7,7 +7,10 @@ error per gain set.  The question it answers (issue 11): can a PID-like controll
 and so a policy cloned from one - have a rudder as smooth as the boundary-layer ASMC's
 (TV 1.2 deg on ``paper``) without giving up speed?  ``docs/training.md`` quotes the
 output.  The grid scales the outer-loop gain k_p and the inner-loop gains k_theta = k_q
-together; k_i and the rest stay at the tuned defaults.
+together; k_i and the rest stay at the tuned defaults.  ``--decoupled``: a second grid of
+100 sets with k_theta and k_q chosen separately (K_P_DECOUPLED x K_THETA x K_Q), of which
+only the non-dominated sets (no other set has both a lower IAE and a lower TV) are
+printed.
 """
 
 from __future__ import annotations
@@ -24,11 +27,18 @@ from baselines.pid import PIDPolicy
 
 K_P = (0.15, 0.05, 0.02, 0.01, 0.005)
 K_INNER = (1.0, 0.25, 0.05)
+K_P_DECOUPLED = (0.2, 0.15, 0.1, 0.08, 0.05)
+K_THETA = (0.25, 0.1, 0.05, 0.02)
+K_Q = (4.0, 2.0, 1.0, 0.25, 0.05)
 
 
-def main() -> None:
+def main(decoupled: bool = False) -> None:
     cfg = EnvConfig.from_kwargs(preset="paper")
-    cands = [PIDGains(k_p=kp, k_theta=k, k_q=k) for kp in K_P for k in K_INNER]
+    if decoupled:
+        cands = [PIDGains(k_p=kp, k_theta=kt, k_q=kq)
+                 for kp in K_P_DECOUPLED for kt in K_THETA for kq in K_Q]
+    else:
+        cands = [PIDGains(k_p=kp, k_theta=k, k_q=k) for kp in K_P for k in K_INNER]
     # one world per gain set, and the boundary-layer ASMC (the reference) in one more
     core = FleetCore(cfg, n_worlds=len(cands) + 1)
     limit = cfg.vehicles[0].rudder_limit
@@ -38,18 +48,31 @@ def main() -> None:
                                 dt=cfg.control_dt, rudder_limit=limit))
     episodes = rollout(core, PerWorld(policies), np.random.default_rng(0),
                        seeds=[0] * (len(cands) + 1)).episodes()
-    print("| k_p [1/s] | k_theta = k_q | IAE [m s] | rudder TV [deg] | max abs rudder [deg] "
-          "| final error [m] |")
-    print("|---|---|---|---|---|---|")
+    scored = []
     for g, ep in zip([*cands, None], episodes):
         m = metrics.episode_metrics(ep.t, ep.depth, ep.desired_depth, ep.pitch, ep.rudder,
                                     terminated=ep.termination_reason is not None,
                                     steps=ep.steps, settle_band=0.2, delta_max=limit)
-        label = "ASMC-bl (reference) | -" if g is None else f"{g.k_p:g} | {g.k_theta:g}"
+        scored.append((g, m))
+    if decoupled:  # the non-dominated PID sets that flew the episode, by IAE; the reference
+        pid = [(g, m) for g, m in scored[:-1] if not m["terminated"]]
+        front = [(g, m) for g, m in pid if not any(
+            o["depth_iae_m_s"] < m["depth_iae_m_s"]
+            and o["rudder_total_variation_deg"] < m["rudder_total_variation_deg"]
+            for _, o in pid)]
+        scored = sorted(front, key=lambda gm: gm[1]["depth_iae_m_s"]) + scored[-1:]
+    print("| k_p [1/s] | k_theta | k_q | IAE [m s] | rudder TV [deg] | max abs rudder [deg] "
+          "| final error [m] |")
+    print("|---|---|---|---|---|---|---|")
+    for g, m in scored:
+        label = "ASMC-bl (reference) | - | -" if g is None \
+            else f"{g.k_p:g} | {g.k_theta:g} | {g.k_q:g}"
         print(f"| {label} | {m['depth_iae_m_s']:.0f} | "
               f"{m['rudder_total_variation_deg']:.2f} | {m['max_abs_rudder_deg']:.2f} | "
               f"{m['final_depth_error_m']:.3f} |")
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(decoupled="--decoupled" in sys.argv[1:])

@@ -101,12 +101,28 @@ def test_pid_tv_pareto_no_pid_gain_set_is_both_as_smooth_and_as_fast_as_asmc_bl(
     set of the grid has both a rudder TV and a depth IAE at or below ASMC-bl's, while
     the tuned default is faster than ASMC-bl (so the script measures a real trade-off)."""
     _load("pid_tv_pareto").main()
-    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
-            for line in capsys.readouterr().out.splitlines()
-            if line.startswith("| ") and not line.startswith("| k_p")]
-    ref = [r for r in rows if r[0].startswith("ASMC-bl")]
-    pid = [r for r in rows if not r[0].startswith("ASMC-bl")]
+    ref, pid = _pareto_rows(capsys.readouterr().out)
     assert len(ref) == 1 and len(pid) == 15
-    iae_ref, tv_ref = float(ref[0][2]), float(ref[0][3])
-    assert float(pid[0][2]) < iae_ref  # the tuned defaults (first row)
-    assert not [r for r in pid if float(r[2]) <= iae_ref and float(r[3]) <= tv_ref]
+    iae_ref, tv_ref = float(ref[0][3]), float(ref[0][4])
+    assert float(pid[0][3]) < iae_ref  # the tuned defaults (first row)
+    assert not [r for r in pid if float(r[3]) <= iae_ref and float(r[4]) <= tv_ref]
+
+
+def _pareto_rows(out):
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in out.splitlines() if line.startswith("| ") and not line.startswith("| k_p")]
+    return ([r for r in rows if r[0].startswith("ASMC-bl")],
+            [r for r in rows if not r[0].startswith("ASMC-bl")])
+
+
+@pytest.mark.slow
+def test_pid_tv_pareto_decoupled_inner_gains_do_not_reach_asmc_bl_either(capsys):
+    """The 100-set grid with k_theta and k_q chosen separately: its non-dominated sets
+    still have no set at or below ASMC-bl on both IAE and TV (docs/training.md)."""
+    _load("pid_tv_pareto").main(decoupled=True)
+    ref, front = _pareto_rows(capsys.readouterr().out)
+    assert len(ref) == 1 and len(front) >= 5
+    iae_ref, tv_ref = float(ref[0][3]), float(ref[0][4])
+    iae = [float(r[3]) for r in front]
+    assert iae == sorted(iae) and iae[0] < iae_ref
+    assert not [r for r in front if float(r[3]) <= iae_ref and float(r[4]) <= tv_ref]
