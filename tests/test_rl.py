@@ -377,6 +377,34 @@ def test_shipped_model_acts_on_the_paper_env():
                                rtol=0, atol=1e-6)
 
 
+@pytest.mark.parametrize("name", ["ppo_paper", "ppo_paper_faults", "ppo_fleet"])
+def test_the_mean_action_shortcut_is_predict_bit_for_bit(name):
+    """LearnedPolicy skips SB3's predict wrapper for Gaussian actors; the actions are
+    predict's own, bit for bit, on observations far outside the training range too."""
+    pol = LearnedPolicy.load(SHIPPED.parent / name)
+    assert pol._mean_action is not None
+    obs = np.random.default_rng(3).standard_normal((7, 4, pol.obs_dim)) * 5.0
+    fast = pol(obs)
+    shortcut, pol._mean_action = pol._mean_action, None
+    try:
+        np.testing.assert_array_equal(fast, pol(obs))
+    finally:
+        pol._mean_action = shortcut
+
+
+def test_sac_keeps_sb3_predict():
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    env = gym.make(FLEET, episode_steps=20)
+    model = SAC("MlpPolicy", env, learning_starts=0, buffer_size=100, seed=0)
+    pol = LearnedPolicy(model)
+    assert pol._mean_action is None  # a squashed actor: predict stays
+    obs = np.zeros((2, pol.obs_dim))
+    np.testing.assert_array_equal(pol(obs), model.policy.predict(obs, deterministic=True)[0])
+    env.close()
+
+
 @pytest.mark.slow
 def test_short_paper_training_survives_the_paper_episode(tmp_path):
     """8 M steps (3-4 minutes on one core) of PPO with the shipped config fly the whole 300 s

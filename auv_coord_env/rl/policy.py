@@ -91,6 +91,7 @@ class LearnedPolicy:
         self._clip = float(clip_obs)
         self._low = np.asarray(self.action_space.low, dtype=np.float64)
         self._high = np.asarray(self.action_space.high, dtype=np.float64)
+        self._mean_action = _mean_action_fn(model)
 
     @classmethod
     def load(cls, path: str | Path, *, device: str = "cpu") -> LearnedPolicy:
@@ -141,7 +142,10 @@ class LearnedPolicy:
             )
         lead = obs.shape[:-1]
         flat = self.normalize(obs.reshape(-1, self.obs_dim))
-        actions, _ = self.model.policy.predict(flat, deterministic=True)
+        if self._mean_action is not None:
+            actions = self._mean_action(flat)
+        else:
+            actions, _ = self.model.policy.predict(flat, deterministic=True)
         actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1, self.act_dim),
                           self._low, self._high)
         return actions.reshape(lead + (self.act_dim,))
@@ -164,3 +168,51 @@ class LearnedPolicy:
         env = self.config.env if self.config else "?"
         return (f"LearnedPolicy({algo} on {env}, obs_dim={self.obs_dim}, act_dim={self.act_dim}, "
                 f"normalized={self._mean is not None}, path={str(self.path)!r})")
+
+
+def _mean_action_fn(model: Any) -> Any:
+    """``flat -> model.policy.predict(flat, deterministic=True)[0]`` without predict's
+    per-call wrapping, for an on-policy Gaussian actor (PPO, A2C) on Box spaces; None for
+    anything else (SAC's squashed actor, gSDE, image or dict observations).
+
+    SB3's ``predict`` costs about 0.5 ms a call on top of the network (it sets the eval
+    mode on every module, builds the action distribution, checks the input); the
+    benchmark calls it 6,000 times an episode batch.  The deterministic action of
+    ``DiagGaussianDistribution`` is its mean, ``action_net(forward_actor(features))``,
+    clipped to the action space as ``predict`` does.  The shortcut is checked against
+    ``predict`` on sample observations here (bit for bit, else None) and in
+    ``tests/test_rl.py``.
+    """
+    try:
+        import torch as th
+        from gymnasium import spaces
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+        from stable_baselines3.common.preprocessing import is_image_space
+    except ImportError:
+        return None
+    pol = getattr(model, "policy", None)
+    act_space, obs_space = getattr(model, "action_space", None), getattr(
+        model, "observation_space", None)
+    if not (isinstance(pol, ActorCriticPolicy) and type(pol.action_dist) is DiagGaussianDistribution
+            and not pol.squash_output and isinstance(act_space, spaces.Box)
+            and isinstance(obs_space, spaces.Box) and not is_image_space(obs_space)):
+        return None
+
+    def mean_action(flat: np.ndarray) -> np.ndarray:
+        if pol.training:
+            pol.set_training_mode(False)
+        with th.no_grad():
+            obs = th.as_tensor(flat, device=pol.device)
+            features = BasePolicy.extract_features(pol, obs, pol.pi_features_extractor)
+            mean = pol.action_net(pol.mlp_extractor.forward_actor(features))
+        actions = mean.cpu().numpy().reshape((-1, *act_space.shape))
+        return np.clip(actions, act_space.low, act_space.high)
+
+    sample = np.random.default_rng(0).standard_normal((8,) + tuple(obs_space.shape))
+    try:
+        same = np.array_equal(mean_action(sample), pol.predict(sample, deterministic=True)[0])
+    except Exception:  # an SB3 whose internals differ: keep predict
+        return None
+    return mean_action if same else None
+
