@@ -12,6 +12,9 @@ OUT    ?= out
 BENCH_POLICIES  ?= scripted
 BENCH_SCENARIOS ?= paper,paper_uncertain,paper_faults,chain5_faults
 BENCH_EPISODES  ?= 10
+# worker processes of the benchmark and the sweep (the units of work and the figures;
+# the same files as 1): the 2 cores of the target machine
+BENCH_WORKERS   ?= 2
 ROB_POLICIES    ?= $(BENCH_POLICIES)
 ROB_SCENARIOS   ?= paper
 ROB_EPISODES    ?= 10
@@ -108,13 +111,13 @@ benchmark: $(VENV)/.installed
 	@$(call with_ppo,$(BENCH_POLICIES)); \
 	set -x; $(PY) -m auv_coord_env benchmark --policies "$$POLICIES" \
 	  --scenarios $(BENCH_SCENARIOS) --episodes $(BENCH_EPISODES) --seed 0 --out $(OUT)/benchmark \
-	  --overwrite
+	  --workers $(BENCH_WORKERS) --overwrite
 
 robustness: $(VENV)/.installed
 	@$(call with_ppo,$(ROB_POLICIES)); \
 	set -x; $(PY) -m auv_coord_env robustness --policies "$$POLICIES" \
 	  --scenarios $(ROB_SCENARIOS) --episodes $(ROB_EPISODES) --seed 0 --out $(OUT)/robustness \
-	  --overwrite
+	  --workers $(BENCH_WORKERS) --overwrite
 
 # Environment speed beside MPE and VMAS -> benchmarks/RESULTS.md, scaling.png, results.json
 # (~5 min on 2 cores).  torch (CPU build) before the bench extra: vmas depends on torch,

@@ -265,9 +265,8 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
                         help="episodes per scenario (and condition) (default 10)")
     common.add_argument("--seed", type=_nonnegative_int, default=0, metavar="S",
                         help="master seed; episode e of scenario s has seed f(S, s, e), "
-                        "which fixes its initial depths; in the batched run the fault draws "
-                        "of a scenario's K episodes come from one generator (they depend on "
-                        "K; --no-batch replays each episode exactly) (default 0)")
+                        "which fixes its initial depths and, in either mode, every fault draw "
+                        "(each episode has its own generator) (default 0)")
     common.add_argument("--out", required=True, help="output directory")
     common.add_argument("--duration", type=_positive_float, default=None,
                         help="episode length in seconds for every scenario (default: each "
@@ -275,6 +274,14 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
     common.add_argument("--no-batch", action="store_true",
                         help="one world per episode (each exactly parallel_env(...)"
                         ".reset(seed=seed)) instead of K worlds at once")
+    common.add_argument("--workers", type=_positive_int, default=1, metavar="W",
+                        help="without --ray: run the units of work (a group of policies on "
+                        "one scenario or condition) in W processes of this machine (the "
+                        "same rows; default 1)")
+    common.add_argument("--no-group", action="store_true",
+                        help="one core per policy and scenario, instead of flying the "
+                        "policies that share a scenario's config (the scripted ones) as "
+                        "the worlds of one core (the same episodes and rows; slower)")
     common.add_argument("--quiet", action="store_true", help="print nothing but errors")
     common.add_argument("--threads", type=_positive_int, default=1,
                         help="torch threads of the learned policies (default 1: their "
@@ -354,8 +361,9 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
             result = run_benchmark(
                 args.policies, args.scenarios, args.episodes, args.seed, args.out,
                 duration=args.duration, initial_depth_range=args.initial_depth_range,
-                batch=not args.no_batch, plot_episodes=args.plot_episodes, progress=log,
-                command=command, ray=args.ray,
+                batch=not args.no_batch, group=not args.no_group,
+                plot_episodes=args.plot_episodes, progress=log, command=command, ray=args.ray,
+                workers=args.workers,
             )
             text, files = format_summary(result), result.files
         else:
@@ -364,12 +372,12 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
             sweep = rb.run_robustness(
                 args.policies, args.scenarios, args.episodes, args.seed, args.out,
                 duration=args.duration, initial_depth_range=args.initial_depth_range,
-                batch=not args.no_batch, progress=log, command=command,
-                loss_levels=rb.LOSS_LEVELS if args.loss is None else args.loss,
+                batch=not args.no_batch, group=not args.no_group, progress=log,
+                command=command, loss_levels=rb.LOSS_LEVELS if args.loss is None else args.loss,
                 delay_levels_s=rb.DELAY_LEVELS_S if args.delay is None else args.delay,
                 availability=rb.LINK_AVAILABILITY if args.availability is None
                 else args.availability,
-                schedule=not args.no_schedule, ray=args.ray,
+                schedule=not args.no_schedule, ray=args.ray, workers=args.workers,
             )
             text, files = rb.format_robustness(sweep), sweep.files
     except (ValueError, TypeError, FileNotFoundError, ImportError, ConnectionError) as exc:

@@ -7,10 +7,10 @@
   afterwards.  Usage-statistics reporting is switched off (``RAY_USAGE_STATS_ENABLED=0``)
   unless the caller set the variable.
 * :func:`run_tasks` - ``[fn(item) for item in items]``, as Ray tasks when an address is
-  given: the one function through which ``auv-coord benchmark --ray`` and
-  ``auv-coord robustness --ray`` run their units of work (one policy x one scenario
-  batch of episodes -> rows).  Results come back in the order of ``items``, so the
-  rows, and the CSV, are those of the local run.
+  given (or in local worker processes, ``workers``): the one function through which
+  ``auv-coord benchmark`` and ``auv-coord robustness`` run their units of work (the
+  policies of one scenario, one batch of episodes -> rows).  Results come back in the
+  order of ``items``, so the rows, and the CSV, are those of the local run.
 
 ``fn`` and the items are pickled (cloudpickle) to the workers: ``fn`` must be a
 module-level function of a package the workers can import (``auv_coord_env`` installed
@@ -104,9 +104,10 @@ def ray_session(address: str | None = LOCAL, *, num_cpus: int | None = None
 
 
 def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = None, *,
-              num_cpus: int | None = None,
+              num_cpus: int | None = None, workers: int = 1,
               on_result: Callable[[int, R], None] | None = None) -> list[R]:
-    """``[fn(item) for item in items]``; as one Ray task per item when ``address`` is given.
+    """``[fn(item) for item in items]``; as one Ray task per item when ``address`` is given,
+    or in ``workers`` local processes.
 
     Parameters
     ----------
@@ -115,10 +116,13 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = No
     items
         The units of work (pickled to the workers).
     address
-        None: run here, one after the other (no Ray needed).  Otherwise a Ray address
-        for :func:`ray_session` (``"local"``, ``"auto"``, ``"HOST:PORT"``).
+        None: run on this machine (no Ray needed).  Otherwise a Ray address for
+        :func:`ray_session` (``"local"``, ``"auto"``, ``"HOST:PORT"``).
     num_cpus
         CPUs of a local Ray instance (``address="local"``).
+    workers
+        Without ``address``: 1 runs the items here, one after the other; W > 1 runs
+        them in W spawned processes of this machine (:func:`_run_local_pool`).
     on_result
         Called as ``on_result(index, result)`` for each result, in the order of
         ``items`` (e.g. a progress line).
@@ -130,14 +134,21 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = No
         exception here (Ray wraps it in a ``RayTaskError`` that is also an instance of
         the original exception class).
     """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
+    if address is not None and workers != 1:
+        raise ValueError(f"workers: local worker processes ({workers}) and a Ray address "
+                         f"({address!r}) exclude each other; Ray places the tasks itself")
     work: Sequence[T] = list(items)
     out: list[R] = []
-    if address is None:
+    if address is None and (workers == 1 or len(work) <= 1):
         for i, item in enumerate(work):
             out.append(fn(item))
             if on_result is not None:
                 on_result(i, out[-1])
         return out
+    if address is None:
+        return _run_local_pool(fn, work, workers, on_result)
     with ray_session(address, num_cpus=num_cpus) as ray:
         remote = ray.remote(num_cpus=1)(fn)
         refs = [remote.remote(item) for item in work]
@@ -146,3 +157,54 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = No
             if on_result is not None:
                 on_result(i, out[-1])
     return out
+
+
+def _run_local_pool(fn: Callable[[T], R], work: Sequence[T], workers: int,
+                    on_result: Callable[[int, R], None] | None) -> list[R]:
+    """The items in ``workers`` spawned processes (``concurrent.futures``), results in
+    order.  Each item is pickled with cloudpickle where installed (a learned policy's
+    model holds closures that the standard pickle refuses; Ray pickles the same way; the
+    learned policies' extra brings it, with gymnasium), else with pickle.  Spawned, not
+    forked: a fork of a process whose torch or numba thread pools have started can hang.
+    The workers use the torch thread count of this process, if it has imported torch.
+    """
+    import concurrent.futures
+    import multiprocessing
+    import sys
+
+    cloudpickle = _pickler()
+    threads = None
+    if "torch" in sys.modules:
+        threads = int(sys.modules["torch"].get_num_threads())
+    ctx = multiprocessing.get_context("spawn")
+    out: list[R] = []
+    with concurrent.futures.ProcessPoolExecutor(
+            max_workers=min(workers, len(work)), mp_context=ctx,
+            initializer=_init_worker, initargs=(threads,)) as pool:
+        futures = [pool.submit(_call_pickled, cloudpickle.dumps((fn, item))) for item in work]
+        for i, fut in enumerate(futures):
+            out.append(cloudpickle.loads(fut.result()))
+            if on_result is not None:
+                on_result(i, out[-1])
+    return out
+
+
+def _init_worker(threads: int | None) -> None:
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
+def _pickler() -> Any:
+    try:
+        import cloudpickle
+    except ImportError:
+        import pickle as cloudpickle
+    return cloudpickle
+
+
+def _call_pickled(payload: bytes) -> bytes:
+    cloudpickle = _pickler()
+    fn, item = cloudpickle.loads(payload)
+    return bytes(cloudpickle.dumps(fn(item)))

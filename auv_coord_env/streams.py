@@ -87,24 +87,36 @@ class WorldStreams:
     def n_worlds(self) -> int:
         return len(self.generators)
 
-    def _each(self, size: tuple[int, ...], draw) -> np.ndarray:
+    def _size(self, size: tuple[int, ...]) -> tuple[int, ...]:
         size = tuple(int(n) for n in size)
         if not size or size[0] != len(self.generators):
             raise ValueError(f"size: a per-world draw needs the {len(self.generators)} worlds "
                              f"as its first axis, got {size}")
-        return np.stack([draw(g, size[1:]) for g in self.generators])
+        return size
+
+    def _fill(self, size: tuple[int, ...], method: str) -> np.ndarray:
+        # each world's generator writes its row in place (``out=``): the same numbers as
+        # ``g.random(size[1:])``, without a temporary per world and a stack (this runs
+        # several times a step for every world of a faulty benchmark)
+        size = self._size(size)
+        out = np.empty(size)
+        for g, row in zip(self.generators, out.reshape(size[0], -1)):
+            getattr(g, method)(out=row)
+        return out
 
     def random(self, size: tuple[int, ...]) -> np.ndarray:
-        return self._each(size, lambda g, s: g.random(s))
+        return self._fill(size, "random")
 
     def uniform(self, low: float, high: float, size: tuple[int, ...]) -> np.ndarray:
-        return self._each(size, lambda g, s: g.uniform(low, high, s))
+        rest = self._size(size)[1:]
+        return np.stack([g.uniform(low, high, rest) for g in self.generators])
 
     def standard_normal(self, size: tuple[int, ...]) -> np.ndarray:
-        return self._each(size, lambda g, s: g.standard_normal(s))
+        return self._fill(size, "standard_normal")
 
     def integers(self, low: int, high: int, size: tuple[int, ...]) -> np.ndarray:
-        return self._each(size, lambda g, s: g.integers(low, high, size=s))
+        rest = self._size(size)[1:]
+        return np.stack([g.integers(low, high, size=rest) for g in self.generators])
 
     def subset(self, mask: np.ndarray) -> WorldStreams:
         m = np.asarray(mask, dtype=bool)

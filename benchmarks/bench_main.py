@@ -11,7 +11,9 @@
   to the pixel columns (the default).
 * Benchmark: one policy's K seeded episodes of a fault scenario one world at a time
   (``batch=False``) against one batch of K worlds (the default), which fly the same
-  episodes (tests/test_benchmark.py checks every metric to 1e-9).
+  episodes (tests/test_benchmark.py checks every metric to 1e-9); and every scripted
+  policy's K episodes, one core per policy against all of them as the worlds of one
+  core (``fly_together``, the benchmark's default; the same episodes, also checked).
 
 CPU time of this process (``time.process_time``) and wall time, interleaved repeats;
 the machine is shared, so compare the ratios.  Usage::
@@ -60,9 +62,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default="paper_faults")
     ap.add_argument("--policy", default="asmc-bl")
-    ap.add_argument("--only", choices=("all", "reproduction", "figures"), default="all",
+    ap.add_argument("--only", choices=("all", "reproduction", "figures", "group"),
+                    default="all",
                     help="'reproduction': the reproduction and figure cases only; "
-                         "'figures': the two figure cases only")
+                         "'figures': the two figure cases only; 'group': the two "
+                         "policies-together cases only")
     args = ap.parse_args(argv)
 
     from auv_coord_env.dynamics import kernel
@@ -72,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     kernel.warmup()
     setup = dataclasses.replace(PaperSetup(), duration=args.duration)
     sc = bm.resolve_scenario(args.scenario).with_duration(args.duration)
+    scripted = list(bm.scripted_policies())
     runs = run_paper(setup)  # the figures' input
     figdir = Path(tempfile.mkdtemp(prefix="bench_main_figures_"))
     cases = {
@@ -89,9 +94,14 @@ def main(argv: list[str] | None = None) -> int:
             lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=False),
         f"benchmark {args.policy} x {args.scenario}, {args.episodes} episodes as one batch":
             lambda: bm.run_episodes(args.policy, sc, args.episodes, 0, batch=True),
+        f"group: every scripted policy x {args.scenario}, one core per policy":
+            lambda: [bm.run_episodes(p, sc, args.episodes, 0) for p in scripted],
+        f"group: every scripted policy x {args.scenario}, one core for all (fly_together)":
+            lambda: bm.fly_together(scripted, sc, args.episodes, 0),
     }
     if args.only != "all":
-        prefixes = ("figures",) if args.only == "figures" else ("reproduction", "figures")
+        prefixes = {"figures": ("figures",), "group": ("group",)}.get(
+            args.only, ("reproduction", "figures"))
         cases = {k: v for k, v in cases.items() if k.startswith(prefixes)}
     for fn in cases.values():  # warm every path once (numba, imports)
         fn()
@@ -114,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
               "reproduction, grouped"),
              ("figures, plot_figures every", "figures, plot_figures min-max",
               "figures, decimated"),
-             ("benchmark", "benchmark", "benchmark")]
+             ("benchmark", "benchmark", "benchmark"),
+             ("group: every scripted policy", "group: every scripted policy",
+              "policies together")]
     for old, new, what in pairs:
         ka = next((k for k in cases if k.startswith(old)), None)
         kb = next((k for k in reversed(cases) if k.startswith(new)), None)

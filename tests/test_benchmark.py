@@ -409,3 +409,84 @@ def test_robustness_rows_do_not_depend_on_the_other_policies():
     mine = [r for r in both.rows if r["policy"] == "smc-bl"]
     assert len(mine) == len(alone.rows) == 3 * 2
     assert mine == alone.rows
+
+
+# ------------------------------------------------ policies flown together (issue 15)
+def _assert_same_episodes(a, b, limit):
+    assert len(a) == len(b) > 0
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.initial_depths, y.initial_depths)
+        assert x.termination_reason == y.termination_reason and x.steps == y.steps
+        np.testing.assert_allclose(x.depth, y.depth, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(x.rudder, y.rudder, rtol=0, atol=1e-12)
+        ma, mb = bm.episode_metrics(x, limit), bm.episode_metrics(y, limit)
+        assert ma.keys() == mb.keys() and len(ma) > 5
+        for key, va in ma.items():
+            if isinstance(va, float):
+                assert va == pytest.approx(mb[key], rel=0, abs=1e-9, nan_ok=True), key
+            else:
+                assert va == mb[key], key
+
+
+@pytest.mark.parametrize(("scenario", "duration"), [
+    ("paper_faults", 20.0),    # delay, loss, outage, current, noise
+    ("chain5_faults", 15.0),   # + Gilbert-Elliott, mismatch, switching
+    ("paper_uncertain", 5.0),
+])
+def test_policies_flown_together_fly_their_own_episodes(scenario, duration):
+    """Every scripted policy in one core (the SMC family as one grouped controller) gives
+    each policy the episodes of its own batch, every metric to 1e-9."""
+    sc = bm.resolve_scenario(scenario, bm.PAPER_DEPTH_RANGE).with_duration(duration)
+    names = list(bm.scripted_policies())
+    together = bm.fly_together(names, sc, 3, seed=2)
+    limit = min(v.rudder_limit for v in sc.config.vehicles)
+    for name, eps in zip(names, together):
+        assert not isinstance(eps, str), eps
+        _assert_same_episodes(eps, bm.run_episodes(name, sc, 3, seed=2), limit)
+    # the policies really differ (each block of worlds has its own controller)
+    assert not np.allclose(together[0][0].rudder, together[-1][0].rudder)
+
+
+def test_fly_together_reports_a_policy_that_cannot_act():
+    base = bm.resolve_scenario("paper").with_duration(2.0)
+    sc = bm.BenchmarkScenario("paper_no_messages", base.config.replace(message_dim=0))
+    smc, pid = bm.fly_together(["smc", "pid"], sc, 2)
+    assert isinstance(smc, str) and "smc" in smc
+    _assert_same_episodes(pid, bm.run_episodes("pid", sc, 2), 0.26)
+
+
+def test_grouped_and_per_policy_benchmarks_write_the_same_rows(tmp_path):
+    kw = {"episodes": 2, "seed": 3, "duration": 6.0}
+    grouped = bm.run_benchmark(POLICIES, ["paper_faults", "chain5"], out=tmp_path / "g", **kw)
+    alone = bm.run_benchmark(POLICIES, ["paper_faults", "chain5"], group=False,
+                             out=tmp_path / "a", **kw)
+    assert grouped.rows == alone.rows and len(grouped.rows) == 2 * len(POLICIES) * 2
+    assert (tmp_path / "g" / "results.csv").read_bytes() == \
+        (tmp_path / "a" / "results.csv").read_bytes()
+    assert grouped.settings["group"] and not alone.settings["group"]
+    # two units per scenario would mean no grouping happened
+    units = bm.plan_units([bm.resolve_policy(p) for p in POLICIES],
+                          [bm.resolve_scenario("paper")], 2, 0)
+    assert len(units) == 1 and len(units[0].policies) == len(POLICIES)
+    assert len(bm.plan_units([bm.resolve_policy(p) for p in POLICIES],
+                             [bm.resolve_scenario("paper")], 2, 0, group=False)) == len(POLICIES)
+
+
+def test_benchmark_in_two_worker_processes_writes_the_same_files(tmp_path):
+    kw = {"episodes": 2, "seed": 5, "duration": 4.0}
+    here = bm.run_benchmark(["pid", "smc-bl"], ["paper", "chain5"], out=tmp_path / "1", **kw)
+    pool = bm.run_benchmark(["pid", "smc-bl"], ["paper", "chain5"], out=tmp_path / "2",
+                            workers=2, **kw)
+    assert pool.rows == here.rows
+    for name in ("results.csv", "depth_paper.png", "depth_overlay_chain5.png",
+                 "bar_depth_iae_m_s.png"):
+        assert (tmp_path / "2" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
+
+
+def test_robustness_grouped_and_per_policy_rows_agree():
+    levels = {"loss_levels": (0.3,), "delay_levels_s": (0.5,), "availability": (),
+              "schedule": False}
+    kw = {"episodes": 2, "duration": 3.0, **levels}
+    grouped = rb.run_robustness(["pid", "smc-bl", "asmc"], ["paper"], **kw)
+    alone = rb.run_robustness(["pid", "smc-bl", "asmc"], ["paper"], group=False, **kw)
+    assert grouped.rows == alone.rows and len(grouped.rows) == 3 * 3 * 2

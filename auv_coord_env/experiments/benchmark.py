@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import importlib
 import json
 import math
 import re
@@ -66,13 +67,14 @@ from typing import Any
 import numpy as np
 
 from .. import metrics
+from .._baselines import load as load_baselines
 from ..distributed import run_tasks  # imports ray only when given an address
 from ..dynamics.vehicle import Vehicle, get_vehicle
 from ..envs.config import OBSERVATION_KEYS, EnvConfig, load_scenario
 from ..envs.core import FleetCore
 from ..files import atomic_savefig, atomic_write, atomic_write_text, list_scenarios
 from ..streams import WorldStreams
-from .rollout import Episode, rollout
+from .rollout import Episode, PerWorld, rollout
 
 __all__ = [
     "CSV_COLUMNS",
@@ -86,7 +88,10 @@ __all__ = [
     "Metric",
     "episode_metrics",
     "episode_seed",
+    "fly_policies",
+    "fly_together",
     "format_summary",
+    "group_policies",
     "policy_names",
     "read_results",
     "resolve_policy",
@@ -333,18 +338,21 @@ class PolicySpec:
 
 def _bind_scripted(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
                    ) -> BoundPolicy:
-    from .._baselines import load
+    policy = _make_scripted(spec, core, scenario)
+    return BoundPolicy(policy, policy.reset)
 
-    make_policy = load().make_policy
+
+def _make_scripted(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario) -> Any:
+    """The scripted policy object (``baselines.make_policy``) for ``core``."""
+    make_policy = load_baselines().make_policy
 
     kw: dict[str, Any] = {}
     if scenario.model is not None:
         kw["model"] = scenario.model
     try:
-        policy = make_policy(spec.kind, core, **kw)  # "-bl": boundary layer phi = k dt
+        return make_policy(spec.kind, core, **kw)  # "-bl": boundary layer phi = k dt
     except ValueError as exc:
         raise NotApplicable(f"{spec.name} on {scenario.name}: {exc}") from None
-    return BoundPolicy(policy, policy.reset)
 
 
 def _bind_learned(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
@@ -368,9 +376,7 @@ def _bind_learned(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
 
 def scripted_policies() -> tuple[str, ...]:
     """The scripted policies' names: :data:`baselines.POLICY_NAMES`, the one registry."""
-    from .._baselines import load
-
-    return tuple(load().POLICY_NAMES)
+    return tuple(load_baselines().POLICY_NAMES)
 
 
 def _allowed_policies() -> str:
@@ -506,6 +512,81 @@ def run_episodes(policy: PolicySpec | str, scenario: BenchmarkScenario | str, ep
             for s in seeds]
 
 
+def fly_together(policies: Sequence[PolicySpec | str], scenario: BenchmarkScenario | str,
+                 episodes: int, seed: int = 0) -> list[list[Episode] | str]:
+    """:func:`run_episodes` of several policies at once, as the worlds of **one** core.
+
+    The policies must fly the same config (:meth:`PolicySpec.config_for`; every scripted
+    policy flies the scenario's own).  Policy p's K episodes are the worlds
+    ``[p K, (p + 1) K)`` of a core of ``P K`` worlds, each world with the generator
+    ``default_rng(seed)`` of its episode (:class:`~auv_coord_env.streams.WorldStreams`),
+    so every policy meets the same draws as in its own batch: the episodes are those of
+    ``run_episodes(policy, ...)`` (``tests/test_benchmark.py`` compares every metric).
+    The SMC / adaptive SMC policies among them fly as one batched controller
+    (``baselines.scripted.GroupedSMCPolicy``, bit-identical to flying each alone).
+    What it saves: the core's per-step cost (the network's fault model, the observation
+    builder) is paid once for all the policies instead of once each.
+
+    Returns
+    -------
+    list
+        Per policy, in order: its K episodes, or the reason (a string) why it cannot act
+        in the scenario (:class:`NotApplicable`).
+    """
+    specs = [resolve_policy(p) if isinstance(p, str) else p for p in policies]
+    sc = resolve_scenario(scenario)
+    episodes = count_arg("episodes", episodes)
+    seed = count_arg("seed", seed, low=0)
+    if not specs:
+        raise ValueError("policies: give at least one policy")
+    out: list[list[Episode] | str] = [""] * len(specs)
+    cfgs: dict[int, EnvConfig] = {}
+    for i, spec in enumerate(specs):
+        try:
+            cfgs[i] = spec.config_for(sc.config)
+        except NotApplicable as exc:
+            out[i] = str(exc)
+    if len(set(cfgs.values())) > 1:
+        raise ValueError("policies: fly_together needs policies that fly the same config; "
+                         "these differ (e.g. a learned policy's observation keys)")
+    if not cfgs:
+        return out
+    cfg = next(iter(cfgs.values()))
+    probe = FleetCore(cfg, n_worlds=1)  # which policies can act (independent of B)
+    usable = []
+    for i in cfgs:
+        try:
+            specs[i].bind(probe, sc)
+            usable.append(i)
+        except NotApplicable as exc:
+            out[i] = str(exc)
+    if not usable:
+        return out
+    core = FleetCore(cfg, n_worlds=episodes * len(usable))
+    # the SMC family first, as one grouped controller over its worlds; then the others
+    scripted = importlib.import_module(load_baselines().__name__ + ".scripted")
+    made = {i: _make_scripted(specs[i], core, sc) if not specs[i].learned else None
+            for i in usable}
+    smc = [i for i in usable if isinstance(made[i], scripted.SMCPolicy)]
+    if len(smc) < 2:
+        smc = []
+    order = smc + [i for i in usable if i not in smc]
+    blocks: list[Any] = []
+    sizes: list[int] = []
+    if smc:
+        blocks.append(scripted.GroupedSMCPolicy([made[i] for i in smc for _ in range(episodes)]))
+        sizes.append(episodes * len(smc))
+    for i in order[len(smc):]:
+        blocks.append(made[i] if made[i] is not None else specs[i].bind(core, sc))
+        sizes.append(episodes)
+    seeds = [episode_seed(seed, sc.key, e) for e in range(episodes)]
+    streams = WorldStreams([np.random.default_rng(s) for _ in order for s in seeds])
+    eps = rollout(core, PerWorld(blocks, sizes), streams, seeds=seeds * len(order)).episodes()
+    for j, i in enumerate(order):
+        out[i] = eps[j * episodes:(j + 1) * episodes]
+    return out
+
+
 def _depth_range(value: object) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in value)  # type: ignore[attr-defined]
@@ -541,10 +622,12 @@ def episode_metrics(ep: Episode, rudder_limit: float, band: float = SETTLE_BAND
 
 @dataclass(frozen=True)
 class BenchmarkUnit:
-    """One unit of work of the benchmark: a policy's ``episodes`` seeded episodes of one
-    scenario (a Ray task under ``--ray``); ``keep`` logs are returned for the figures."""
+    """One unit of work of the benchmark (a Ray task under ``--ray``): the ``episodes``
+    seeded episodes of one scenario for one policy, or for several that fly the same
+    config as the worlds of one core (:func:`fly_together`); ``keep`` logs per policy are
+    returned for the figures."""
 
-    policy: PolicySpec
+    policies: tuple[PolicySpec, ...]
     scenario: BenchmarkScenario
     episodes: int
     seed: int
@@ -553,23 +636,67 @@ class BenchmarkUnit:
     keep: int
 
 
-def fly_benchmark_unit(unit: BenchmarkUnit
-                       ) -> tuple[list[dict[str, Any]], list[Episode]] | str:
-    """The ``results.csv`` rows of one unit and its first ``keep`` logs, or the reason
-    (a string) why the policy cannot act in the scenario."""
-    spec, sc = unit.policy, unit.scenario
+#: What a unit gives per policy: its ``results.csv`` rows and first ``keep`` logs, or the
+#: reason (a string) why it cannot act in the scenario.
+UnitOutcome = tuple[list[dict[str, Any]], list[Episode]] | str
+
+
+def fly_policies(specs: Sequence[PolicySpec], scenario: BenchmarkScenario, episodes: int,
+                 seed: int, batch: bool = True) -> list[list[Episode] | str]:
+    """Per policy: its episodes (:func:`run_episodes`; several policies:
+    :func:`fly_together`), or why it cannot act in the scenario."""
+    if len(specs) > 1:
+        return fly_together(specs, scenario, episodes, seed)
     try:
-        eps = run_episodes(spec, sc, unit.episodes, unit.seed, batch=unit.batch)
+        return [run_episodes(specs[0], scenario, episodes, seed, batch=batch)]
     except NotApplicable as exc:
-        return str(exc)
+        return [str(exc)]
+
+
+def group_policies(specs: Sequence[PolicySpec], scenario: BenchmarkScenario,
+                   group: bool = True) -> list[tuple[PolicySpec, ...]]:
+    """The policies in the groups that can fly together in ``scenario`` (the same
+    :meth:`PolicySpec.config_for`: every scripted policy, a learned one trained on the
+    scenario's observation), in order of first appearance; ``group=False``: one each."""
+    groups: dict[Any, list[PolicySpec]] = {}
+    for spec in specs:
+        key: Any = (id(spec),)  # alone
+        if group:
+            try:
+                key = spec.config_for(scenario.config)
+            except NotApplicable:
+                pass
+        groups.setdefault(key, []).append(spec)
+    return [tuple(g) for g in groups.values()]
+
+
+def fly_benchmark_unit(unit: BenchmarkUnit) -> list[UnitOutcome]:
+    """Per policy of the unit, in order: its rows and logs, or why it cannot act."""
+    sc = unit.scenario
+    flown = fly_policies(unit.policies, sc, unit.episodes, unit.seed, unit.batch)
     limit = float(min(v.rudder_limit for v in sc.config.vehicles))
-    rows = []
-    for e, log in enumerate(eps):
-        row = {"policy": spec.name, "scenario": sc.name, "episode": e, "seed": log.seed,
-               "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths)}
-        row.update(episode_metrics(log, limit, unit.band))
-        rows.append({c: row.get(c) for c in CSV_COLUMNS})
-    return rows, eps[:unit.keep]
+    out: list[UnitOutcome] = []
+    for spec, eps in zip(unit.policies, flown):
+        if isinstance(eps, str):
+            out.append(eps)
+            continue
+        rows = []
+        for e, log in enumerate(eps):
+            row = {"policy": spec.name, "scenario": sc.name, "episode": e, "seed": log.seed,
+                   "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths)}
+            row.update(episode_metrics(log, limit, unit.band))
+            rows.append({c: row.get(c) for c in CSV_COLUMNS})
+        out.append((rows, eps[:unit.keep]))
+    return out
+
+
+def plan_units(policies: Sequence[PolicySpec], scenarios: Sequence[BenchmarkScenario],
+               episodes: int, seed: int, *, batch: bool = True, group: bool = True,
+               band: float = SETTLE_BAND, keep: int = 1) -> list[BenchmarkUnit]:
+    """The benchmark's units: per scenario, :func:`group_policies` (with ``group`` and
+    ``batch``; otherwise one unit per policy)."""
+    return [BenchmarkUnit(g, sc, episodes, seed, batch, band, keep) for sc in scenarios
+            for g in group_policies(policies, sc, group and batch)]
 
 
 # ------------------------------------------------------------------ results
@@ -601,11 +728,13 @@ def run_benchmark(
     duration: float | None = None,
     initial_depth_range: tuple[float, float] | None = PAPER_DEPTH_RANGE,
     batch: bool = True,
+    group: bool = True,
     band: float = SETTLE_BAND,
     plot_episodes: int = 1,
     progress: Callable[[str], None] | None = None,
     command: str | None = None,
     ray: str | None = None,
+    workers: int = 1,
 ) -> BenchmarkResult:
     """Fly every policy on the same seeded episodes of every scenario; optionally write DIR.
 
@@ -636,6 +765,10 @@ def run_benchmark(
     batch
         Fly the K episodes as K worlds of one core (fast); False: one episode
         at a time, each exactly ``parallel_env(...).reset(seed=seed)``.
+    group
+        With ``batch``: the policies that fly the same config (every scripted one) fly
+        together as the worlds of one core per scenario (:func:`fly_together`; the same
+        episodes and rows); False: one core per policy and scenario.
     band
         Settling / success band [m] (0.2).
     plot_episodes
@@ -648,6 +781,10 @@ def run_benchmark(
         None: fly here.  A Ray address (``"local"``, ``"auto"``, ``HOST:PORT``): one Ray
         task per policy and scenario (:func:`~auv_coord_env.distributed.run_tasks`); the
         rows are those of the local run, in the same order.
+    workers
+        Without ``ray``: the units (one per group of policies and scenario) run in this
+        many spawned processes of this machine (1: here, one after the other); the
+        rows are the same, in the same order.
 
     Raises
     ------
@@ -680,36 +817,45 @@ def run_benchmark(
     rows: list[dict[str, Any]] = []
     skipped: list[tuple[str, str, str]] = []
     logs: dict[tuple[str, str], list[Episode]] = {}
-    units = [BenchmarkUnit(spec, sc, episodes, seed, batch, band, plot_episodes)
-             for sc in scs for spec in resolved]
+    units = plan_units(resolved, scs, episodes, seed, batch=batch, group=group, band=band,
+                       keep=plot_episodes)
+    outcomes: dict[tuple[str, str], UnitOutcome] = {}
 
-    def collect(i: int, outcome: tuple[list[dict[str, Any]], list[Episode]] | str) -> None:
-        spec, sc = units[i].policy, units[i].scenario
-        if isinstance(outcome, str):  # NotApplicable
-            skipped.append((spec.name, sc.name, outcome))
-            if progress:
+    def collect(i: int, unit_outcomes: list[UnitOutcome]) -> None:
+        sc = units[i].scenario
+        for spec, outcome in zip(units[i].policies, unit_outcomes):
+            outcomes[(sc.name, spec.name)] = outcome
+            if not progress:
+                continue
+            if isinstance(outcome, str):  # NotApplicable
                 progress(f"skipped {outcome}")
-            return
-        unit_rows, logs[(sc.name, spec.name)] = outcome
-        rows.extend(unit_rows)
-        if progress:
-            ok = sum(r["success"] for r in unit_rows)
-            progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
-                     f"{ok}/{episodes}")
+            else:
+                ok = sum(r["success"] for r in outcome[0])
+                progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
+                         f"{ok}/{episodes}")
 
-    run_tasks(fly_benchmark_unit, units, ray, on_result=collect)
+    run_tasks(fly_benchmark_unit, units, ray, workers=workers, on_result=collect)
+    for sc in scs:  # rows in (scenario, policy) order, however the units were formed
+        for spec in resolved:
+            outcome = outcomes[(sc.name, spec.name)]
+            if isinstance(outcome, str):
+                skipped.append((spec.name, sc.name, outcome))
+            else:
+                rows.extend(outcome[0])
+                logs[(sc.name, spec.name)] = outcome[1]
     if not rows:
         raise ValueError(f"no policy can run in these scenarios: {skipped}")
     settings = {
         "policies": names, "scenarios": sc_names, "episodes": episodes, "seed": seed,
-        "duration_s": {s.name: s.config.duration for s in scs}, "batch": batch, "band_m": band,
+        "duration_s": {s.name: s.config.duration for s in scs}, "batch": batch,
+        "group": group, "band_m": band,
         "initial_depth_range_m": None if initial_depth_range is None
         else list(initial_depth_range),
         "descriptions": {s.name: s.description for s in scs}, "command": command,
     }
     result = BenchmarkResult(rows, summarize(rows), skipped, logs, settings)
     if out is not None:
-        result.files = write_outputs(result, Path(out))
+        result.files = write_outputs(result, Path(out), workers=workers)
     return result
 
 
@@ -872,8 +1018,18 @@ def slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "scenario"
 
 
-def write_outputs(result: BenchmarkResult, out: Path) -> list[Path]:
-    """Write results.csv, summary.md, summary.json and the figures into ``out``."""
+#: The figure families of :func:`write_outputs`, each drawn by one function.
+FIGURES: dict[str, Callable[[BenchmarkResult, Path], list[Path]]] = {}
+
+
+def _draw_figures(task: tuple[str, BenchmarkResult, Path]) -> list[Path]:
+    kind, result, out = task
+    return FIGURES[kind](result, out)
+
+
+def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1) -> list[Path]:
+    """Write results.csv, summary.md, summary.json and the figures into ``out``; the
+    three figure families in ``workers`` processes (the same PNGs)."""
     out.mkdir(parents=True, exist_ok=True)
     files = [write_results(result.rows, out / "results.csv")]
     md = out / "summary.md"
@@ -883,9 +1039,11 @@ def write_outputs(result: BenchmarkResult, out: Path) -> list[Path]:
     atomic_write_text(js, json.dumps(_finite_or_none(doc), indent=2, default=_json_default,
                                      allow_nan=False))
     files += [md, js]
-    files += plot_depths(result, out)
-    files += plot_overlays(result, out)
-    files += plot_bars(result, out)
+    # the bars need only the summary: no logs pickled to their worker
+    light = dataclasses.replace(result, logs={}, rows=[])
+    tasks = [("depths", result, out), ("overlays", result, out), ("bars", light, out)]
+    for paths in run_tasks(_draw_figures, tasks, workers=workers):
+        files += paths
     return files
 
 
@@ -952,6 +1110,7 @@ def plot_depths(result: BenchmarkResult, out: Path) -> list[Path]:
         n = max(len(v) for k, v in result.logs.items() if k[0] == sc)
         fig.suptitle(f"Depths, scenario {sc} (first {n} episode{'s' if n > 1 else ''})")
         fig.tight_layout()
+        fig.set_layout_engine(None)  # else savefig lays out (draws) it again
         path = out / f"depth_{slug(sc)}.png"
         atomic_savefig(fig, path, dpi=100)
         paths.append(path)
@@ -996,6 +1155,7 @@ def plot_overlays(result: BenchmarkResult, out: Path) -> list[Path]:
         fig.suptitle(f"Scenario {sc}, episode 0 (the same initial depths for every policy)",
                      fontsize=10)
         fig.tight_layout()
+        fig.set_layout_engine(None)  # else savefig lays out (draws) it again
         path = out / f"depth_overlay_{slug(sc)}.png"
         atomic_savefig(fig, path, dpi=100)
         paths.append(path)
@@ -1056,7 +1216,11 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
             ax.text(0.5, 0.5, "no values (e.g. no episode settled)", ha="center",
                     transform=ax.transAxes)
         fig.tight_layout()
+        fig.set_layout_engine(None)  # else savefig lays out (draws) it again
         path = out / f"bar_{m.column}.png"
         atomic_savefig(fig, path, dpi=100)
         paths.append(path)
     return paths
+
+
+FIGURES.update(depths=plot_depths, overlays=plot_overlays, bars=plot_bars)

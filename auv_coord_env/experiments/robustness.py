@@ -57,17 +57,17 @@ from .benchmark import (
     SCRIPTED,
     SETTLE_BAND,
     BenchmarkScenario,
-    NotApplicable,
     count_arg,
     episode_metrics,
     error_bar,
+    fly_policies,
     fmt_rate,
+    group_policies,
     new_figure,
     policy_names,
     read_results,
     resolve_policy,
     resolve_scenario,
-    run_episodes,
     slug,
     split_names,
 )
@@ -205,10 +205,11 @@ def conditions(config: Any, *, loss_levels: Sequence[float] = LOSS_LEVELS,
 
 @dataclass(frozen=True)
 class RobustnessUnit:
-    """One unit of work of the sweep: a policy's episodes of one condition of one base
-    scenario (a Ray task under ``--ray``)."""
+    """One unit of work of the sweep (a Ray task under ``--ray``): the episodes of one
+    condition of one base scenario for one policy, or for several that fly the same
+    config as the worlds of one core (:func:`~.benchmark.fly_together`)."""
 
-    policy: Any  # benchmark.PolicySpec
+    policies: tuple[Any, ...]  # benchmark.PolicySpec
     base: BenchmarkScenario
     condition: Condition
     scenario: BenchmarkScenario  # the base scenario with the condition's faults
@@ -218,26 +219,29 @@ class RobustnessUnit:
     band: float
 
 
-def fly_robustness_unit(unit: RobustnessUnit) -> list[dict[str, Any]] | str:
-    """The ``robustness.csv`` rows of one unit (without the IAE ratio), or the reason (a
-    string) why the policy cannot act in the scenario."""
-    spec, base, cond, sc = unit.policy, unit.base, unit.condition, unit.scenario
-    try:
-        logs = run_episodes(spec, sc, unit.episodes, unit.seed, batch=unit.batch)
-    except NotApplicable as exc:
-        return str(exc)
+def fly_robustness_unit(unit: RobustnessUnit) -> list[list[dict[str, Any]] | str]:
+    """Per policy of the unit: its ``robustness.csv`` rows (without the IAE ratio), or
+    the reason (a string) why it cannot act in the scenario."""
+    base, cond, sc = unit.base, unit.condition, unit.scenario
     limit = float(min(v.rudder_limit for v in base.config.vehicles))
-    rows = []
-    for e, log in enumerate(logs):
-        row: dict[str, Any] = {
-            "base_scenario": base.name, "sweep": cond.sweep, "level": cond.level,
-            "condition": cond.label, "policy": spec.name, "scenario": sc.name,
-            "episode": e, "seed": log.seed,
-            "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths),
-        }
-        row.update(episode_metrics(log, limit, unit.band))
-        rows.append({c: row.get(c) for c in ALL_COLUMNS})
-    return rows
+    out: list[list[dict[str, Any]] | str] = []
+    for spec, logs in zip(unit.policies, fly_policies(unit.policies, sc, unit.episodes,
+                                                      unit.seed, unit.batch)):
+        if isinstance(logs, str):
+            out.append(logs)
+            continue
+        rows = []
+        for e, log in enumerate(logs):
+            row: dict[str, Any] = {
+                "base_scenario": base.name, "sweep": cond.sweep, "level": cond.level,
+                "condition": cond.label, "policy": spec.name, "scenario": sc.name,
+                "episode": e, "seed": log.seed,
+                "initial_depths_m": ";".join(f"{z:.6f}" for z in log.initial_depths),
+            }
+            row.update(episode_metrics(log, limit, unit.band))
+            rows.append({c: row.get(c) for c in ALL_COLUMNS})
+        out.append(rows)
+    return out
 
 
 @dataclass
@@ -266,15 +270,18 @@ def run_robustness(
     schedule: bool = True,
     initial_depth_range: tuple[float, float] | None = PAPER_DEPTH_RANGE,
     batch: bool = True,
+    group: bool = True,
     band: float = SETTLE_BAND,
     progress: Callable[[str], None] | None = None,
     command: str | None = None,
     ray: str | None = None,
+    workers: int = 1,
 ) -> RobustnessResult:
     """Fly every policy under every fault condition of every base scenario.
 
-    Parameters are those of :func:`~.benchmark.run_benchmark` (``ray``: one Ray task per
-    policy and condition, the same rows as the local run) plus the sweep
+    Parameters are those of :func:`~.benchmark.run_benchmark` (``group``: the policies
+    that fly the same config share one core per condition; ``ray``: one Ray task per
+    such group and condition; the same rows either way) plus the sweep
     levels (:func:`conditions`).  Policies that cannot act in a scenario are
     skipped (listed in ``skipped`` and ``robustness.md``).
     """
@@ -296,6 +303,7 @@ def run_robustness(
     skipped: list[tuple[str, str, str]] = []
     plan: dict[str, list[Condition]] = {}
     units: list[RobustnessUnit] = []
+    cases: list[tuple[BenchmarkScenario, Condition, BenchmarkScenario]] = []
     for base in bases:
         conds = conditions(base.config, loss_levels=loss_levels, delay_levels_s=delay_levels_s,
                            availability=availability, schedule=schedule)
@@ -303,28 +311,35 @@ def run_robustness(
         for cond in conds:
             sc = replace(base, name=f"{base.name}|{cond.label}", seed_key=base.key,
                          config=base.config.replace(**cond.keys))
-            units += [RobustnessUnit(spec, base, cond, sc, episodes, seed, batch, band)
-                      for spec in specs]
+            cases.append((base, cond, sc))
+            units += [RobustnessUnit(g, base, cond, sc, episodes, seed, batch, band)
+                      for g in group_policies(specs, sc, group and batch)]
+    outcomes: dict[tuple[str, str], list[dict[str, Any]] | str] = {}
 
-    def collect(i: int, outcome: list[dict[str, Any]] | str) -> None:
+    def collect(i: int, unit_outcomes: list[list[dict[str, Any]] | str]) -> None:
         u = units[i]
-        if isinstance(outcome, str):  # NotApplicable
-            if u.condition.sweep == "none":  # say it once per base scenario
-                skipped.append((u.policy.name, u.base.name, outcome))
-            return
-        rows.extend(outcome)
-        if progress:
-            ok = sum(r["success"] for r in outcome)
-            progress(f"{u.policy.name:>12} on {u.scenario.name}: success {ok}/{episodes}")
+        for spec, outcome in zip(u.policies, unit_outcomes):
+            outcomes[(u.scenario.name, spec.name)] = outcome
+            if progress and not isinstance(outcome, str):
+                ok = sum(r["success"] for r in outcome)
+                progress(f"{spec.name:>12} on {u.scenario.name}: success {ok}/{episodes}")
 
-    run_tasks(fly_robustness_unit, units, ray, on_result=collect)
+    run_tasks(fly_robustness_unit, units, ray, workers=workers, on_result=collect)
+    for base, cond, sc in cases:  # rows in (condition, policy) order, however grouped
+        for spec in specs:
+            outcome = outcomes[(sc.name, spec.name)]
+            if isinstance(outcome, str):  # NotApplicable
+                if cond.sweep == "none":  # say it once per base scenario
+                    skipped.append((spec.name, base.name, outcome))
+            else:
+                rows.extend(outcome)
     if not rows:
         raise ValueError(f"no policy can run in these scenarios: {skipped}")
     add_iae_ratio(rows)
     settings = {
         "policies": names, "scenarios": [b.name for b in bases], "episodes": episodes,
         "seed": seed, "duration_s": {b.name: b.config.duration for b in bases},
-        "batch": batch, "band_m": band, "mean_outage_s": MEAN_OUTAGE_S,
+        "batch": batch, "group": group, "band_m": band, "mean_outage_s": MEAN_OUTAGE_S,
         "conditions": {b: [c.label for c in cs] for b, cs in plan.items()},
         "schedule": {b.name: switching_schedule(b.config) for b in bases} if schedule else {},
         "isolation": {b.name: isolation_schedule(b.config) for b in bases} if schedule else {},
@@ -563,6 +578,7 @@ def plot_sweep(result: RobustnessResult, base: str, sweep: str, out: Path) -> Pa
     fig.suptitle(f"{base}: {sweep} ({result.settings['episodes']} episodes per point, "
                  "mean and 95 % interval; success: Wilson)", fontsize=10)
     fig.tight_layout()
+    fig.set_layout_engine(None)  # else savefig lays out (draws) it again
     path = out / f"robustness_{sweep}_{slug(base)}.png"
     atomic_savefig(fig, path, dpi=90)
     return path
