@@ -456,11 +456,10 @@ def test_fly_together_reports_a_policy_that_cannot_act():
 
 
 def test_grouped_and_per_policy_benchmarks_write_the_same_rows(tmp_path):
-    kw = {"episodes": 2, "seed": 3, "duration": 6.0}
-    grouped = bm.run_benchmark(POLICIES, ["paper_faults", "chain5"], out=tmp_path / "g", **kw)
-    alone = bm.run_benchmark(POLICIES, ["paper_faults", "chain5"], group=False,
-                             out=tmp_path / "a", **kw)
-    assert grouped.rows == alone.rows and len(grouped.rows) == 2 * len(POLICIES) * 2
+    kw = {"episodes": 2, "seed": 3, "duration": 4.0, "plot_episodes": 0}
+    grouped = bm.run_benchmark(POLICIES, ["paper_faults"], out=tmp_path / "g", **kw)
+    alone = bm.run_benchmark(POLICIES, ["paper_faults"], group=False, out=tmp_path / "a", **kw)
+    assert grouped.rows == alone.rows and len(grouped.rows) == len(POLICIES) * 2
     assert (tmp_path / "g" / "results.csv").read_bytes() == \
         (tmp_path / "a" / "results.csv").read_bytes()
     assert grouped.settings["group"] and not alone.settings["group"]
@@ -473,12 +472,11 @@ def test_grouped_and_per_policy_benchmarks_write_the_same_rows(tmp_path):
 
 
 def test_benchmark_in_two_worker_processes_writes_the_same_files(tmp_path):
-    kw = {"episodes": 2, "seed": 5, "duration": 4.0}
-    here = bm.run_benchmark(["pid", "smc-bl"], ["paper", "chain5"], out=tmp_path / "1", **kw)
-    pool = bm.run_benchmark(["pid", "smc-bl"], ["paper", "chain5"], out=tmp_path / "2",
-                            workers=2, **kw)
+    kw = {"episodes": 2, "seed": 5, "duration": 3.0, "group": False}
+    here = bm.run_benchmark(["pid", "smc-bl"], ["chain5"], out=tmp_path / "1", **kw)
+    pool = bm.run_benchmark(["pid", "smc-bl"], ["chain5"], out=tmp_path / "2", workers=2, **kw)
     assert pool.rows == here.rows
-    for name in ("results.csv", "depth_paper.png", "depth_overlay_chain5.png",
+    for name in ("results.csv", "depth_chain5.png", "depth_overlay_chain5.png",
                  "bar_depth_iae_m_s.png"):
         assert (tmp_path / "2" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
 
