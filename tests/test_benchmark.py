@@ -488,3 +488,29 @@ def test_robustness_grouped_and_per_policy_rows_agree():
     grouped = rb.run_robustness(["pid", "smc-bl", "asmc"], ["paper"], **kw)
     alone = rb.run_robustness(["pid", "smc-bl", "asmc"], ["paper"], group=False, **kw)
     assert grouped.rows == alone.rows and len(grouped.rows) == 3 * 3 * 2
+
+
+def test_a_centralised_learned_policy_acts_on_its_own_block_of_worlds():
+    """A model trained on the whole fleet's observation (FleetDepthControl) flown among
+    other policies gets only its block of worlds: it must not assume the core's B."""
+    from auv_coord_env.envs.core import FleetCore
+
+    core = FleetCore(bm.resolve_scenario("paper").config, n_worlds=6)
+    n, od, ad = core.n_vehicles, core.obs_dim, core.action_dim
+
+    class Central:  # the LearnedPolicy interface that _bind_learned reads
+        obs_dim, act_dim = n * od, n * ad
+
+        def __call__(self, obs):
+            assert obs.shape[1:] == (n * od,)
+            return np.tile(obs[:, :1], (1, n * ad))
+
+        def reset(self):
+            pass
+
+    spec = bm.PolicySpec("ppo:central", "ppo", None, Central())
+    bound = spec.bind(core, bm.resolve_scenario("paper"))
+    obs = np.random.default_rng(0).standard_normal((2, n, od))
+    out = bound(obs)
+    assert out.shape == (2, n, ad)
+    np.testing.assert_array_equal(out[:, 0, 0], obs[:, 0, 0])

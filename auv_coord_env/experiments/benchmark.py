@@ -358,13 +358,14 @@ def _make_scripted(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenari
 def _bind_learned(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
                   ) -> BoundPolicy:
     pol = spec._learned
-    B, N = core.n_worlds, core.n_vehicles
+    N = core.n_vehicles
     od, ad = core.obs_dim, core.action_dim
     if (pol.obs_dim, pol.act_dim) == (od, ad):  # one shared network per agent
         return BoundPolicy(pol, pol.reset)
     if (pol.obs_dim, pol.act_dim) == (N * od, N * ad):  # centralised (FleetDepthControl-v0)
         def central(obs: np.ndarray) -> np.ndarray:
-            return pol(obs.reshape(B, N * od)).reshape(B, N, ad)
+            b = obs.shape[0]  # its own block of worlds when flown with other policies
+            return pol(obs.reshape(b, N * od)).reshape(b, N, ad)
 
         return BoundPolicy(central, pol.reset)
     raise NotApplicable(
