@@ -290,10 +290,11 @@ def _add_benchmark_parsers(sub: argparse._SubParsersAction) -> None:
     common.add_argument("--overwrite", action="store_true",
                         help="replace the results of an earlier run in --out (default: refuse)")
     common.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
-                        help="run the episodes as Ray tasks, one per policy and scenario (and "
-                        "condition): without ADDRESS on a local Ray instance, 'auto' or "
-                        "HOST:PORT on a running cluster (needs the distributed extra); the CSV "
-                        "is the local run's, row for row (docs/distributed.md)")
+                        help="run the episodes as Ray tasks, one per group of policies and "
+                        "scenario (and condition; see --no-group): without ADDRESS on a "
+                        "local Ray instance, 'auto' or HOST:PORT on a running cluster (needs "
+                        "the distributed extra); the CSV is the local run's, row for row "
+                        "(docs/distributed.md)")
     bm = sub.add_parser(
         "benchmark", parents=[common],
         help="every policy on the same seeded episodes of every scenario: results.csv, "

@@ -780,8 +780,9 @@ def run_benchmark(
         The command line, recorded in ``summary.md``.
     ray
         None: fly here.  A Ray address (``"local"``, ``"auto"``, ``HOST:PORT``): one Ray
-        task per policy and scenario (:func:`~auv_coord_env.distributed.run_tasks`); the
-        rows are those of the local run, in the same order.
+        task per unit (the group of policies of a scenario, see ``group``;
+        :func:`~auv_coord_env.distributed.run_tasks`); the rows are those of the local
+        run, in the same order.
     workers
         Without ``ray``: the units (one per group of policies and scenario) run in this
         many spawned processes of this machine (1: here, one after the other); the
