@@ -452,7 +452,8 @@ def test_fly_together_reports_a_policy_that_cannot_act():
     sc = bm.BenchmarkScenario("paper_no_messages", base.config.replace(message_dim=0))
     smc, pid = bm.fly_together(["smc", "pid"], sc, 2)
     assert isinstance(smc, str) and "smc" in smc
-    _assert_same_episodes(pid, bm.run_episodes("pid", sc, 2), 0.26)
+    limit = min(v.rudder_limit for v in sc.config.vehicles)
+    _assert_same_episodes(pid, bm.run_episodes("pid", sc, 2, batch=False), limit)
 
 
 def test_grouped_and_per_policy_benchmarks_write_the_same_rows(tmp_path):

@@ -498,15 +498,13 @@ def run_episodes(policy: PolicySpec | str, scenario: BenchmarkScenario | str, ep
     sc = resolve_scenario(scenario)
     episodes = count_arg("episodes", episodes)
     seed = count_arg("seed", seed, low=0)
+    if batch:  # the K worlds of one core: fly_together of this policy alone
+        (flown,) = fly_together([spec], sc, episodes, seed)
+        if isinstance(flown, str):
+            raise NotApplicable(flown)
+        return flown
     seeds = [episode_seed(seed, sc.key, e) for e in range(episodes)]
     cfg = spec.config_for(sc.config)
-    if batch:
-        core = FleetCore(cfg, n_worlds=episodes)
-        bound = spec.bind(core, sc)
-        # one generator per world, seeded as the one-world run's: every draw (initial
-        # depths, mismatch, disturbances, network faults) is that episode's own
-        streams = WorldStreams([np.random.default_rng(s) for s in seeds])
-        return rollout(core, bound, streams, seeds=seeds).episodes()
     core = FleetCore(cfg, n_worlds=1)
     bound = spec.bind(core, sc)
     return [rollout(core, bound, np.random.default_rng(s), seeds=[s]).episode(0)
@@ -521,8 +519,9 @@ def fly_together(policies: Sequence[PolicySpec | str], scenario: BenchmarkScenar
     policy flies the scenario's own).  Policy p's K episodes are the worlds
     ``[p K, (p + 1) K)`` of a core of ``P K`` worlds, each world with the generator
     ``default_rng(seed)`` of its episode (:class:`~auv_coord_env.streams.WorldStreams`),
-    so every policy meets the same draws as in its own batch: the episodes are those of
-    ``run_episodes(policy, ...)`` (``tests/test_benchmark.py`` compares every metric).
+    so every policy meets the same draws as when it flies alone (``run_episodes``, which
+    is this function for one policy, and its one-world path ``batch=False``:
+    ``tests/test_benchmark.py`` compares every metric).
     The SMC / adaptive SMC policies among them fly as one batched controller
     (``baselines.scripted.GroupedSMCPolicy``, bit-identical to flying each alone).
     What it saves: the core's per-step cost (the network's fault model, the observation
@@ -581,6 +580,8 @@ def fly_together(policies: Sequence[PolicySpec | str], scenario: BenchmarkScenar
         blocks.append(made[i] if made[i] is not None else specs[i].bind(core, sc))
         sizes.append(episodes)
     seeds = [episode_seed(seed, sc.key, e) for e in range(episodes)]
+    # one generator per world, seeded as the one-world run's: every draw (initial
+    # depths, mismatch, disturbances, network faults) is that episode's own
     streams = WorldStreams([np.random.default_rng(s) for _ in order for s in seeds])
     eps = rollout(core, PerWorld(blocks, sizes), streams, seeds=seeds * len(order)).episodes()
     for j, i in enumerate(order):
@@ -644,14 +645,17 @@ UnitOutcome = tuple[list[dict[str, Any]], list[Episode]] | str
 
 def fly_policies(specs: Sequence[PolicySpec], scenario: BenchmarkScenario, episodes: int,
                  seed: int, batch: bool = True) -> list[list[Episode] | str]:
-    """Per policy: its episodes (:func:`run_episodes`; several policies:
-    :func:`fly_together`), or why it cannot act in the scenario."""
-    if len(specs) > 1:
+    """Per policy: its episodes (:func:`fly_together`; ``batch=False``: one
+    :func:`run_episodes` each), or why it cannot act in the scenario."""
+    if batch:
         return fly_together(specs, scenario, episodes, seed)
-    try:
-        return [run_episodes(specs[0], scenario, episodes, seed, batch=batch)]
-    except NotApplicable as exc:
-        return [str(exc)]
+    out: list[list[Episode] | str] = []
+    for spec in specs:
+        try:
+            out.append(run_episodes(spec, scenario, episodes, seed, batch=False))
+        except NotApplicable as exc:
+            out.append(str(exc))
+    return out
 
 
 def group_policies(specs: Sequence[PolicySpec], scenario: BenchmarkScenario,
@@ -1020,13 +1024,12 @@ def slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "scenario"
 
 
-#: The figure families of :func:`write_outputs`, each drawn by one function.
-FIGURES: dict[str, Callable[[BenchmarkResult, Path], list[Path]]] = {}
-
-
 def _draw_figures(task: tuple[str, BenchmarkResult, Path]) -> list[Path]:
+    """One figure family of :func:`write_outputs` (a module-level function: a task of
+    :func:`~auv_coord_env.distributed.run_tasks`)."""
     kind, result, out = task
-    return FIGURES[kind](result, out)
+    draw = {"depths": plot_depths, "overlays": plot_overlays, "bars": plot_bars}[kind]
+    return draw(result, out)
 
 
 def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1) -> list[Path]:
@@ -1223,6 +1226,3 @@ def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
         atomic_savefig(fig, path, dpi=100)
         paths.append(path)
     return paths
-
-
-FIGURES.update(depths=plot_depths, overlays=plot_overlays, bars=plot_bars)
