@@ -12,7 +12,9 @@ checks it) and warns at import when another installed distribution claims the na
 
 from __future__ import annotations
 
+import sys
 import warnings
+from pathlib import Path
 from typing import Any
 
 from auv_coord_env.envs.task import ObservationLayout
@@ -31,16 +33,42 @@ from .scripted import (
 __distribution__ = "auv-coord-env"
 
 
+def _claims_baselines(info: Path) -> bool:
+    """Whether the installed distribution ``info`` (a ``*.dist-info`` / ``*.egg-info``
+    folder) ships a top-level ``baselines``: its ``top_level.txt``, else its ``RECORD``."""
+    try:
+        top = info / "top_level.txt"
+        if top.is_file():
+            return "baselines" in top.read_text(encoding="utf-8").split()
+        record = info / "RECORD"
+        if record.is_file():
+            with record.open(encoding="utf-8") as fh:
+                return any(line.startswith("baselines/") for line in fh)
+    except (OSError, UnicodeError):  # an unreadable distribution: nothing to say
+        pass
+    return False
+
+
 def _other_owners() -> list[str]:
     """Installed distributions other than auv-coord-env that ship a top-level
-    ``baselines`` (their files and these share one folder: one shadows the other)."""
-    from importlib import metadata
+    ``baselines`` (their files and these share one folder: one shadows the other).
 
-    try:
-        owners = metadata.packages_distributions().get("baselines", [])
-    except Exception:  # broken metadata of an unrelated distribution: nothing to say
-        return []
-    return sorted({o for o in owners if o.lower().replace("_", "-") != __distribution__})
+    What ``importlib.metadata.packages_distributions()`` answers for the name, read
+    from the metadata folders on ``sys.path`` directly: that call parses every
+    installed distribution's metadata (~0.4 s at import with the rl extras)."""
+    owners = set()
+    for entry in dict.fromkeys(sys.path):
+        try:
+            infos = [p for p in Path(entry or ".").iterdir()
+                     if p.suffix in (".dist-info", ".egg-info")]
+        except OSError:  # a missing folder or a zip file on sys.path
+            continue
+        for info in infos:
+            name = info.name.rsplit(".", 1)[0].split("-", 1)[0]
+            norm = name.lower().replace("_", "-")
+            if norm != __distribution__ and _claims_baselines(info):
+                owners.add(norm)
+    return sorted(owners)
 
 
 if _other_owners():

@@ -72,3 +72,25 @@ def test_our_baselines_is_accepted() -> None:
     mod = load()
     assert mod.__distribution__ == "auv-coord-env"
     assert Path(mod.__file__).parent == ROOT / "baselines"
+
+
+def test_another_owner_of_baselines_is_named(tmp_path: Path, monkeypatch) -> None:
+    """The import-time check names a distribution that claims ``baselines`` through its
+    top_level.txt or (without one) its RECORD, and not this project or others."""
+    import baselines
+
+    def dist(name: str, **files: str) -> None:
+        info = tmp_path / f"{name}-1.0.dist-info"
+        info.mkdir()
+        for fname, text in files.items():
+            (info / fname.replace("_txt", ".txt")).write_text(text)
+
+    dist("openai_baselines", top_level_txt="baselines\n")
+    dist("other", RECORD="baselines/__init__.py,,\nbaselines/run.py,,\n")
+    dist("auv_coord_env", top_level_txt="auv_coord_env\nbaselines\n")
+    dist("unrelated", top_level_txt="unrelated\n")
+    dist("unrelated2", RECORD="unrelated2/__init__.py,,\nbaselines_extra/x.py,,\n")
+    monkeypatch.setattr(sys, "path", [str(tmp_path), str(tmp_path / "missing")])
+    assert baselines._other_owners() == ["openai-baselines", "other"]
+    monkeypatch.setattr(sys, "path", [str(tmp_path / "missing")])
+    assert baselines._other_owners() == []
