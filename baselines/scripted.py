@@ -487,10 +487,14 @@ class GroupedSMCPolicy(ScriptedPolicy):
     paths against each other).  The policies must share the nominal model, the layout,
     ``dt``, the rudder limit and the depth-loop gains; their SMC and adaptation gains
     (boundary layer, adaptation signal: the centralised one included) may differ.
-    Batched calls only.
+    Batched calls only.  ``backend``: the controller's step, compiled (``"auto"``: with
+    numba installed) or numpy (``"numpy"``), see ``GroupedSlidingModeController``.
     """
 
-    def __init__(self, policies: Sequence[SMCPolicy]) -> None:
+    def __init__(self, policies: Sequence[SMCPolicy], *, backend: str = "auto") -> None:
+        if backend not in ("auto", "numba", "numpy"):
+            raise ValueError(f"backend: expected 'auto', 'numba' or 'numpy', got {backend!r}")
+        self.backend = backend
         self.policies = list(policies)
         if not self.policies:
             raise ValueError("policies: need at least one")
@@ -511,7 +515,8 @@ class GroupedSMCPolicy(ScriptedPolicy):
         return all(p.uses_default_gains() for p in self.policies)
 
     def _new_controller(self) -> GroupedSlidingModeController:
-        return GroupedSlidingModeController([p._new_controller() for p in self.policies])
+        return GroupedSlidingModeController([p._new_controller() for p in self.policies],
+                                            backend=self.backend)
 
     def act_one(self, agent: str, observation: np.ndarray) -> np.ndarray:
         raise ValueError("GroupedSMCPolicy flies whole worlds: call policy(obs) with obs "

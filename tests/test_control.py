@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from auv_coord_env.comms import SlotTable
+from auv_coord_env.comms import Inbox, SlotTable
 from auv_coord_env.control import (
     AdaptationGains,
     AdaptiveSlidingModeController,
@@ -20,7 +20,7 @@ from auv_coord_env.control import (
     encode_message,
     paper_adaptation_signal,
 )
-from auv_coord_env.control.smc import _critically_damped_step
+from auv_coord_env.control.smc import GroupedSlidingModeController, _critically_damped_step
 from auv_coord_env.dynamics import PAPER_AUV
 from auv_coord_env.graph import chain, figure1, random_spanning_tree, star
 
@@ -329,3 +329,90 @@ def test_controller_misuse_errors():
     g = star(1)
     with pytest.raises(ValueError, match="sigma"):
         ac.compute(_own([U0], [0], [0], [10], [0]), _inbox(g, [10], [0], [0], [0], [0], [0]), 0.05)
+
+
+def _random_step_inputs(rng, b, n, k):
+    """Own measurements and an inbox of random values in the ranges a run meets."""
+    own = OwnMeasurements(u=rng.uniform(1.0, 2.5, (b, n)), w=rng.uniform(-0.2, 0.2, (b, n)),
+                          q=rng.uniform(-0.1, 0.1, (b, n)), z=rng.uniform(0, 40, (b, n)),
+                          theta=rng.uniform(-0.4, 0.4, (b, n)))
+    weight = rng.uniform(0, 1, (b, n, k)) * (rng.random((b, n, k)) < 0.7)
+    inbox = Inbox(
+        leader_weight=rng.uniform(0, 1, (b, n)) * (rng.random((b, n)) < 0.5),
+        leader_depth=rng.uniform(0, 40, (b, n)), leader_depth_rate=rng.uniform(-1, 1, (b, n)),
+        weight=weight, valid=weight > 0, age=np.zeros((b, n, k)),
+        depth=rng.uniform(0, 40, (b, n, k)), depth_rate=rng.uniform(-1, 1, (b, n, k)),
+        pitch=rng.uniform(-0.4, 0.4, (b, n, k)), pitch_rate=rng.uniform(-0.1, 0.1, (b, n, k)),
+        message=rng.uniform(-0.3, 0.3, (b, n, k, 3)))  # a third float the law ignores
+    return own, inbox
+
+
+def test_the_compiled_grouped_step_is_the_numpy_one():
+    """GroupedSlidingModeController's compiled step (control/compiled.py) against its
+    numpy reference, step by step on random inputs, for worlds that take every branch:
+    sgn and boundary layer, fixed and adaptive gains, the three adaptation signals (the
+    centralised one given as an array and as a function of s), dead zone, anti-windup,
+    the projections (large adaptation rates drive c_hat and N_hat to their bounds)."""
+    from auv_coord_env.control.compiled import COMPILED_AVAILABLE
+
+    if not COMPILED_AVAILABLE:
+        pytest.skip("needs numba (the 'fast' extra)")
+    fast = {"k1": (50.0, 50.0, 50.0, 50.0, 50.0), "k2": 5.0, "k3": 500.0}
+    worlds = [
+        SlidingModeController(MODEL),
+        SlidingModeController(MODEL, smc=SMCGains(boundary_layer=0.05, n=0.3, t=0.2)),
+        AdaptiveSlidingModeController(MODEL),
+        AdaptiveSlidingModeController(MODEL, smc=SMCGains(boundary_layer=0.02),
+                                      adaptation=AdaptationGains(adaptation_signal="surface",
+                                                                 **fast)),
+        AdaptiveSlidingModeController(
+            MODEL, smc=SMCGains(boundary_layer=0.1, lam=0.5),
+            adaptation=AdaptationGains(adaptation_signal="centralised",
+                                       anti_windup_limit=0.05, adaptation_deadzone=0.01,
+                                       **fast)),
+        AdaptiveSlidingModeController(MODEL, adaptation=AdaptationGains(
+            adaptation_deadzone=0.02, c_bounds=(0.9, 1.1), n_max=0.5, **fast)),
+    ]
+    b, n, k = len(worlds), 4, 3
+    ref = GroupedSlidingModeController(worlds, backend="numpy")
+    compiled = GroupedSlidingModeController(worlds, backend="numba")
+    assert compiled.compiled and not ref.compiled
+    for c in (ref, compiled):
+        c.reset((b, n))
+    rng = np.random.default_rng(7)
+    fields = ("rudder", "depth_error", "theta_f", "theta_d", "pitch_error", "surface", "xi")
+    saturated = np.zeros(b, bool)
+    for step in range(60):
+        own, inbox = _random_step_inputs(rng, b, n, k)
+        lap = np.eye(n) + np.diag(np.full(n - 1, -0.5), -1)
+        if step % 2:
+            sigma = (lambda s, lap=lap: paper_adaptation_signal(s, lap))
+        else:
+            sigma = rng.normal(size=(b, n))
+        want, got = ref.compute(own, inbox, 0.05, sigma=sigma), \
+            compiled.compute(own, inbox, 0.05, sigma=sigma)
+        for f in fields:
+            np.testing.assert_allclose(getattr(got, f), getattr(want, f), rtol=1e-12,
+                                       atol=1e-14, err_msg=f"step {step}: {f}")
+        np.testing.assert_allclose(compiled.state.theta_d, ref.state.theta_d, rtol=1e-12,
+                                   atol=1e-14)
+        np.testing.assert_allclose(compiled.state.theta_d_rate, ref.state.theta_d_rate,
+                                   rtol=1e-12, atol=1e-14)
+        for key in ("a_hat", "c_hat", "n_hat"):
+            np.testing.assert_allclose(compiled.state.extra[key], ref.state.extra[key],
+                                       rtol=1e-12, atol=1e-14, err_msg=f"step {step}: {key}")
+        ex = ref.state.extra
+        lo, hi = np.sort(np.array([0.9, 1.1]) / MODEL.b)
+        saturated[5] |= bool(np.any((ex["c_hat"][5] == lo) | (ex["c_hat"][5] == hi)))
+        saturated[3] |= bool(np.any(ex["n_hat"][3] == 10.0))
+    assert saturated[[3, 5]].all(), "the projection branches were not reached"
+    # the worlds' estimates moved (adaptive) or stayed at the nominal values (fixed)
+    a_hat = compiled.state.extra["a_hat"]
+    assert np.all(a_hat[:2] == MODEL.a) and not np.allclose(a_hat[2:], MODEL.a)
+    with pytest.raises(ValueError, match="sigma: a world with the 'centralised'"):
+        compiled.compute(*_random_step_inputs(rng, b, n, k), 0.05)
+
+
+def test_grouped_controller_backend_is_checked():
+    with pytest.raises(ValueError, match="backend: expected 'auto', 'numba' or 'numpy'"):
+        GroupedSlidingModeController([SlidingModeController(MODEL)], backend="cuda")

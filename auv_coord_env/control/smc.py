@@ -487,7 +487,17 @@ class GroupedSlidingModeController(SlidingModeController):
     the ``controllers``'.)
     """
 
-    def __init__(self, controllers: Sequence[SlidingModeController]) -> None:
+    def __init__(self, controllers: Sequence[SlidingModeController], *,
+                 backend: str = "auto") -> None:
+        if backend not in ("auto", "numba", "numpy"):
+            raise ValueError(f"backend: expected 'auto', 'numba' or 'numpy', got {backend!r}")
+        from . import compiled
+
+        if backend == "numba" and not compiled.COMPILED_AVAILABLE:
+            raise ImportError("backend='numba' needs numba (the 'fast' extra)")
+        #: whether :meth:`compute` runs the compiled step (:mod:`.compiled`), the same
+        #: numbers as the numpy one here (``tests/test_control.py``)
+        self.compiled = backend != "numpy" and compiled.COMPILED_AVAILABLE
         ctrls = list(controllers)
         if not ctrls:
             raise ValueError("controllers: need at least one")
@@ -533,6 +543,17 @@ class GroupedSlidingModeController(SlidingModeController):
         c_nom = 1.0 / self.model.b
         bounds = [sorted((a.c_bounds[0] * c_nom, a.c_bounds[1] * c_nom)) for a in ad]
         self._c_lo, self._c_hi = col([b[0] for b in bounds]), col([b[1] for b in bounds])
+        # the same per-world values as one matrix, for the compiled step
+        self._wpar = np.ascontiguousarray(np.concatenate(
+            [self._lam, self._t, self._k, self._n, self._sgn, self._phi, self._adaptive,
+             self._k2, self._k3, self._n_max, self._deadzone, self._windup,
+             self._windup_on, self._use_xi, self._use_surface, self._c_lo, self._c_hi,
+             self._k1[:, 0, :]], axis=1).astype(float))
+        self._any_centralised = bool(self.centralised.any())
+        self._model_a = np.asarray(self.model.a, dtype=float)
+        self._loop_gains = np.array([self.depth.lambda_z, self.depth.phi_z,
+                                     self.depth.omega_theta,
+                                     math.sin(self.depth.max_path_angle)])
 
     @property
     def n_worlds(self) -> int:
@@ -572,6 +593,8 @@ class GroupedSlidingModeController(SlidingModeController):
 
         ``sigma`` may also be a function of this step's surfaces ``s`` (B, N) (then the
         loop terms are computed once, not once for sigma and once here)."""
+        if self.compiled and inbox.message.shape[-1] >= MESSAGE_DIM:
+            return self._compute_compiled(own, inbox, dt, sigma)
         ex = self.state.extra
         tr = self.loop_terms(own, inbox)
         if callable(sigma):
@@ -622,6 +645,49 @@ class GroupedSlidingModeController(SlidingModeController):
         self._advance_filter(tr["theta_d_acc"], dt)
         return terms
 
+    def _compute_compiled(
+        self, own: OwnMeasurements, inbox: Inbox, dt: float,
+        sigma: np.ndarray | Callable[[np.ndarray], np.ndarray] | None,
+    ) -> ControlTerms:
+        """:meth:`compute` by the kernels of :mod:`.compiled` (state updated in place)."""
+        from . import compiled as C
+
+        st, ex = self.state, self.state.extra
+        shape = st.theta_d.shape
+        terms = np.empty((len(C.LOOP_TERMS),) + shape)
+        y = np.empty(shape + (5,))
+        f = np.asarray
+        C.loop_terms(f(own.u, float), f(own.w, float), f(own.q, float), f(own.z, float),
+                     f(own.theta, float), f(inbox.leader_weight, float),
+                     f(inbox.leader_depth, float), f(inbox.leader_depth_rate, float),
+                     f(inbox.weight, float), f(inbox.depth, float),
+                     f(inbox.depth_rate, float), f(inbox.pitch, float),
+                     f(inbox.pitch_rate, float), f(inbox.message, float), st.theta_d,
+                     st.theta_d_rate, self._lam[:, 0], self._loop_gains, MESSAGE_SCALE,
+                     terms, y)
+        s = terms[C.LOOP_TERMS.index("s")]
+        if callable(sigma):
+            sigma = sigma(s)
+        if sigma is None:
+            if self._any_centralised:
+                raise ValueError("sigma: a world with the 'centralised' adaptation "
+                                 "needs sigma = (L^-T S)_i (paper_adaptation_signal)")
+            sig = s  # read by no world
+        else:
+            sig = np.asarray(sigma, dtype=float)
+            if sig.shape != shape:
+                sig = np.broadcast_to(sig, shape)
+        theta_d = st.theta_d.copy()  # the logged reference, before the filter step
+        rudder = np.empty(shape)
+        C.grouped_law(terms, y, sig, self._wpar, self._model_a,
+                      float(self.model.b), float(self.depth.omega_theta), float(dt),
+                      st.theta_d, st.theta_d_rate, ex["a_hat"], ex["c_hat"], ex["n_hat"],
+                      rudder)
+        row = dict(zip(C.LOOP_TERMS, terms))
+        return ControlTerms(rudder=rudder, depth_error=row["z_tilde"],
+                            theta_f=row["theta_f"], theta_d=theta_d,
+                            pitch_error=row["e"], surface=row["s"], xi=row["xi"])
+
 
 def paper_adaptation_signal(s: np.ndarray, follower_laplacian: np.ndarray) -> np.ndarray:
     """The proof's adaptation signal ``(L^{-T} S)_i`` of (65)-(72), shape of ``s``.
@@ -632,9 +698,10 @@ def paper_adaptation_signal(s: np.ndarray, follower_laplacian: np.ndarray) -> np
     ``L^{-1}``, i.e. it depends on the vehicles downstream of i (not distributed).
     """
     s = np.asarray(s, dtype=float)
-    sol = np.linalg.solve(np.asarray(follower_laplacian).T, np.moveaxis(s, -1, 0).reshape(
-        s.shape[-1], -1))
-    return np.moveaxis(sol.reshape((s.shape[-1],) + s.shape[:-1]), 0, -1)
+    n = s.shape[-1]
+    # one right-hand side per fleet: the columns of (N, fleets)
+    sol = np.linalg.solve(np.asarray(follower_laplacian).T, s.reshape(-1, n).T)
+    return sol.T.reshape(s.shape)
 
 
 def _critically_damped_step(
