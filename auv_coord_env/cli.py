@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import atexit
 import math
+import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 
 # argparse types: a bad value gives "argument --NAME: <message>" (ArgumentTypeError)
@@ -391,7 +394,35 @@ def _benchmark(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; the exit status (0 ok, 2 bad input)."""
+    return _run_command(build_parser().parse_args(argv), argv)
+
+
+#: The commands that have written and closed every output file when they return.
+_QUICK_EXIT = ("reproduce", "benchmark", "robustness", "simulate")
+
+
+def run() -> NoReturn:
+    """The program's entry (``auv-coord``, ``python -m auv_coord_env``): :func:`main`,
+    then exit.
+
+    After a command of :data:`_QUICK_EXIT` the process ends without the interpreter's
+    teardown (the atexit handlers run first; the streams are flushed): with numba's
+    kernels and matplotlib loaded, deallocating every module and object takes 0.5-1 s
+    and writes nothing (mypy ends its runs the same way).  The other commands (``train``:
+    TensorBoard and checkpoint writers) exit normally."""
+    argv = sys.argv[1:]
     args = build_parser().parse_args(argv)
+    code = _run_command(args, argv)
+    if args.command in _QUICK_EXIT:
+        atexit._run_exitfuncs()  # what a normal exit runs first (pools, logging, Ray)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
+def _run_command(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     if args.command in ("benchmark", "robustness"):
         return _benchmark(args, argv)  # reports its own errors
     try:
@@ -412,4 +443,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

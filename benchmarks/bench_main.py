@@ -4,8 +4,9 @@
   plant (the earlier ``sim.closed_loop`` path) against ``run_paper`` (the scripted
   policies through the env, all runs the worlds of one batched FleetCore on the compiled
   plant), each world's policy its own controller (``grouped=False``, ``PerWorld``) and
-  all five as one batched controller with per-world gains (the default,
-  ``GroupedSMCPolicy``; tests/test_reproduce.py checks the two to 1e-12).
+  all five as one batched controller with per-world gains (``GroupedSMCPolicy``;
+  tests/test_reproduce.py checks the two to 1e-12), its step in numpy or compiled (the
+  default, ``control/compiled.py``; tests/test_control.py checks the two).
 * Figures: ``plot_figures`` (figures 4-9 of the reproduction, 6 PNGs) of one set of
   ``run_paper`` runs, every sample drawn (``decimate=False``) against min-max decimated
   to the pixel columns (the default).
@@ -85,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
         "reproduction, run_paper per-world controllers (PerWorld, 5 worlds)":
             lambda: run_paper(setup, grouped=False),
         "reproduction, run_paper grouped controllers (one batched controller, 5 worlds)":
+            lambda: run_paper(setup, backend="numpy"),
+        "reproduction, run_paper grouped controllers, compiled step (control/compiled.py)":
             lambda: run_paper(setup),
         "figures, plot_figures every sample (decimate=False, 6 PNGs)":
             lambda: plot_figures(runs, figdir, decimate=False),
@@ -120,8 +123,10 @@ def main(argv: list[str] | None = None) -> int:
         med[k] = (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
         print(f"| {k} | {med[k][0]:.2f} | {med[k][1]:.2f} |")
     pairs = [("reproduction, 5 runs", "reproduction, run_paper per", "reproduction, PerWorld"),
-             ("reproduction, run_paper per", "reproduction, run_paper grouped",
+             ("reproduction, run_paper per", "reproduction, run_paper grouped controllers (",
               "reproduction, grouped"),
+             ("reproduction, run_paper grouped controllers (",
+              "reproduction, run_paper grouped controllers, compiled", "reproduction, compiled"),
              ("figures, plot_figures every", "figures, plot_figures min-max",
               "figures, decimated"),
              ("benchmark", "benchmark", "benchmark"),

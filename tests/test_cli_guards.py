@@ -118,3 +118,25 @@ def test_benchmark_sets_the_torch_threads_of_learned_policies(tmp_path, capsys) 
     finally:
         torch.set_num_threads(before)
     capsys.readouterr()
+
+
+def test_the_program_entry_flushes_runs_atexit_and_keeps_the_exit_code(tmp_path) -> None:
+    """``auv-coord`` / ``python -m auv_coord_env`` (``cli.run``): after the main-job
+    commands the process skips the interpreter's teardown (``os._exit``); the piped
+    output, the atexit handlers and the exit status must survive that."""
+    import subprocess
+    import sys
+
+    prog = ("import atexit, sys; atexit.register(lambda: print('atexit ran', flush=True)); "
+            "from auv_coord_env.cli import run; sys.argv[0] = 'auv-coord'; run()")
+    out = tmp_path / "repro"
+    ok = subprocess.run([sys.executable, "-c", prog, "reproduce", "--duration", "2",
+                         "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stderr
+    assert "wrote" in ok.stdout and "metrics.json" in ok.stdout, ok.stdout
+    assert ok.stdout.rstrip().endswith("atexit ran"), ok.stdout
+    assert (out / "metrics.json").is_file() and len(list(out.glob("fig*.png"))) == 6
+    bad = subprocess.run([sys.executable, "-m", "auv_coord_env", "benchmark", "--scenarios",
+                          "no_such_scenario", "--episodes", "1", "--out", str(tmp_path / "b")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "no_such_scenario" in bad.stderr, bad.stderr

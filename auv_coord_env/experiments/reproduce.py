@@ -30,7 +30,6 @@ import json
 import math
 import os
 from collections.abc import Sequence
-from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -183,7 +182,7 @@ _SIGNALS = ("depth_error", "pitch_error", "surface", "theta_d", "theta_f")
 
 
 def run_paper(setup: PaperSetup | None = None, *, variants: bool = True,
-              grouped: bool = True) -> dict[str, Trajectory]:
+              grouped: bool = True, backend: str = "auto") -> dict[str, Trajectory]:
     """Run every controller of the setup on the same plant; trajectories by name.
 
     The controllers fly as the scripted policies of the environment, each in one world
@@ -191,7 +190,9 @@ def run_paper(setup: PaperSetup | None = None, *, variants: bool = True,
     benchmark: :func:`~.rollout.rollout`).  ``grouped`` (default): the worlds' policies
     fly as one batched controller (``baselines.scripted.GroupedSMCPolicy``, per-world
     gains); False: each policy on its own world (:class:`~.rollout.PerWorld`), the
-    same runs (``tests/test_reproduce.py``) at about twice the cost."""
+    same runs (``tests/test_reproduce.py``) at about twice the cost.  ``backend``: the
+    grouped controller's step, compiled (``"auto"`` with numba, :mod:`~auv_coord_env.
+    control.compiled`) or ``"numpy"`` (the reference, ~2.5x slower here)."""
     from baselines.scripted import GroupedSMCPolicy  # top level: imported when run
 
     setup = setup or PaperSetup()
@@ -200,7 +201,7 @@ def run_paper(setup: PaperSetup | None = None, *, variants: bool = True,
     core = FleetCore(paper_config(setup), n_worlds=len(policies))
     fleet: GroupedSMCPolicy | PerWorld
     if grouped:
-        group = GroupedSMCPolicy(list(policies.values()))
+        group = GroupedSMCPolicy(list(policies.values()), backend=backend)
         fleet = group
 
         def signals() -> dict[str, np.ndarray]:
@@ -363,6 +364,14 @@ def _decimate_lines(fig: Any, dpi: float) -> None:
 #: The resolution of the figures [dots per inch].
 FIGURE_DPI = 110
 
+#: plot_figures' subplot margins (figure fractions), for one row and for two.
+_MARGINS = {
+    False: {"left": 0.09, "right": 0.985, "bottom": 0.15, "top": 0.82, "wspace": 0.06,
+            "hspace": 0.2},
+    True: {"left": 0.09, "right": 0.985, "bottom": 0.08, "top": 0.9, "wspace": 0.06,
+           "hspace": 0.16},
+}
+
 
 def plot_figures(runs: dict[str, Trajectory], out: Path,
                  names: Sequence[str] | None = None, *, decimate: bool = True) -> list[Path]:
@@ -399,18 +408,20 @@ def plot_figures(runs: dict[str, Trajectory], out: Path,
                     ax.plot(tr.t, tr.desired_depth, "k--", lw=0.8, label="desired z_d")
                     if c == 0:  # shared y axis: invert once per row (depth points down)
                         ax.invert_yaxis()
-                ax.set_title(LABELS.get(key, key), fontsize=10)
-                ax.set_ylabel(ylabel)
+                # y given: no automatic title placement (it measures every tick box; the
+                # axes have no top decorations for the title to clear)
+                ax.set_title(LABELS.get(key, key), fontsize=10, y=1.0)
+                if c == 0:  # a row shares its y axis
+                    ax.set_ylabel(ylabel)
                 ax.grid(alpha=0.3)
                 if r == len(grid) - 1:
                     ax.set_xlabel("time [s]")
             axes[r][0].legend(fontsize=8, loc="best")
         fig.suptitle(f"{title} (Wang & Zhang 2018, Fig. {fname[3]})")
-        fig.tight_layout()
-        # tight_layout leaves a placeholder layout engine, for which savefig first draws
-        # the whole figure without rendering (ticks, text: ~0.15 s a figure); the
-        # layout is done, so drop it (the same PNG bytes)
-        fig.set_layout_engine(None)
+        # Fixed margins, not tight_layout: every figure has the same grid and labels,
+        # and tight_layout's measuring pass (it lays out every tick and text once
+        # before the drawing does it again) was ~40 % of a figure's cost.
+        fig.subplots_adjust(**_MARGINS[len(grid) > 1])
         if decimate:
             _decimate_lines(fig, FIGURE_DPI)
         path = out / f"{fname}.png"
@@ -498,35 +509,86 @@ def write_outputs(runs: dict[str, Trajectory], setup: PaperSetup, out: Path,
     return results
 
 
-def _load_plotting() -> None:
-    """A figure worker's first task: the imports, while the main process simulates."""
+def _free_core() -> bool:
+    """Whether a second core is free for the figure worker: two usable cores or more and
+    at most ``cores - 2`` other runnable tasks.  On Linux the count is the kernel's
+    number of runnable tasks now (``/proc/loadavg``, less this process); elsewhere the
+    1-minute load average (which still counts a run that has just ended, e.g. the one
+    before in a shell loop).  False where neither is known."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        cores = os.cpu_count() or 1
+    others: float
+    try:
+        with open("/proc/loadavg", encoding="ascii") as fh:
+            others = int(fh.read().split()[3].split("/")[0]) - 1
+    except (OSError, ValueError, IndexError):
+        try:
+            others = os.getloadavg()[0]
+        except (AttributeError, OSError):
+            return False
+    return cores >= 2 and others <= cores - 2
+
+
+class _FigureWorker:
+    """One spawned process beside the main one that draws some of the figures (about
+    0.6 s each, mostly matplotlib's Python and Agg's rasterising).  Spawned, not forked:
+    this process has BLAS and numba threads.  It imports matplotlib while the main
+    process simulates, draws what :meth:`draw` sends, and ends without the interpreter's
+    teardown (``os._exit``, after closing its files: ~0.5 s saved that the main process
+    would otherwise wait for)."""
+
+    def __init__(self) -> None:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_figure_process, args=(child,), daemon=True)
+        self._proc.start()
+        child.close()
+
+    def draw(self, runs: dict[str, Trajectory], out: Path, names: Sequence[str]) -> None:
+        self._conn.send((runs, out, list(names)))
+
+    def result(self) -> None:
+        """Wait for the figures; re-raises the worker's error."""
+        try:
+            error = self._conn.recv()
+        except EOFError:
+            raise RuntimeError("the figure worker ended without drawing "
+                               f"(exit code {self._proc.exitcode})") from None
+        if error is not None:
+            raise error
+
+    def close(self) -> None:
+        self._conn.close()  # a worker still waiting for work sees EOF and ends
+        self._proc.join(timeout=30)
+        if self._proc.is_alive():  # pragma: no cover - a hung worker
+            self._proc.kill()
+
+
+def _figure_process(conn: Any) -> None:  # pragma: no cover - runs in the worker
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot
+    import matplotlib.pyplot  # the import is the point: done while waiting
 
-
-def _free_core() -> bool:
-    """Two cores or more and a 1-minute load average that leaves one of them free (False
-    where the load average is unknown)."""
-    cores = os.cpu_count() or 1
+    code = 0
     try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # not on every platform
-        return False
-    return cores >= 2 and load <= cores - 1
-
-
-def _figure_worker() -> Executor:
-    """One spawned process beside the main one that draws half the figures (about 0.8 s
-    each, mostly matplotlib's Python and Agg's rasterising of 6,000-sample lines).
-    Spawned, not forked: this process has BLAS and numba threads."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-    pool.submit(_load_plotting)  # starts the process now
-    return pool
+        runs, out, names = conn.recv()
+        try:
+            plot_figures(runs, out, names)
+            conn.send(None)
+        except Exception as exc:  # reported in the main process
+            conn.send(exc)
+    except EOFError:  # the main process needed no figures from us
+        pass
+    except BaseException:
+        code = 1
+    finally:
+        conn.close()
+    os._exit(code)
 
 
 def reproduce(
@@ -542,21 +604,22 @@ def reproduce(
     setup = PaperSetup(duration=duration, dt=dt)
     if parallel is None:  # a second process pays only with a free core
         parallel = _free_core()
-    worker = _figure_worker() if parallel else None
+    worker = _FigureWorker() if parallel else None
     try:
         runs = run_paper(setup)
         names = [f[0] for f in FIGURES]
         there = names[: len(names) // 2] if worker is not None else []
         Path(out).mkdir(parents=True, exist_ok=True)
-        drawn = worker.submit(plot_figures, runs, Path(out), there) if worker else None
+        if worker is not None:
+            worker.draw(runs, Path(out), there)
         pitch_runs = run_initial_pitch(setup, duration=min(duration, INITIAL_PITCH_DURATION))
         results = write_outputs(runs, setup, Path(out), pitch_runs,
                                 figures=[n for n in names if n not in there])
-        if drawn is not None:
-            drawn.result()
+        if worker is not None:
+            worker.result()
     finally:
         if worker is not None:
-            worker.shutdown(cancel_futures=True)
+            worker.close()
     if not quiet:
         print(format_table(results))
         print(f"\nstarted at {math.degrees(INITIAL_PITCH):g} deg pitch (metrics.json "
