@@ -522,8 +522,10 @@ def fly_together(policies: Sequence[PolicySpec | str], scenario: BenchmarkScenar
     so every policy meets the same draws as when it flies alone (``run_episodes``, which
     is this function for one policy, and its one-world path ``batch=False``:
     ``tests/test_benchmark.py`` compares every metric).
-    The SMC / adaptive SMC policies among them fly as one batched controller
-    (``baselines.scripted.GroupedSMCPolicy``, bit-identical to flying each alone).
+    The SMC / adaptive SMC policies among them (one or more) fly as one batched
+    controller (``baselines.scripted.GroupedSMCPolicy``, its step compiled where numba is
+    installed: the same numbers whichever policies fly beside them; the one-world path's
+    numpy controllers agree to ~1e-13).
     What it saves: the core's per-step cost (the network's fault model, the observation
     builder) is paid once for all the policies instead of once each.
 
@@ -567,9 +569,9 @@ def fly_together(policies: Sequence[PolicySpec | str], scenario: BenchmarkScenar
     scripted = importlib.import_module(load_baselines().__name__ + ".scripted")
     made = {i: _make_scripted(specs[i], core, sc) if not specs[i].learned else None
             for i in usable}
+    # (one SMC policy too: every batched SMC run then takes the grouped controller's
+    # compiled step, so a policy's rows do not depend on which others fly beside it)
     smc = [i for i in usable if isinstance(made[i], scripted.SMCPolicy)]
-    if len(smc) < 2:
-        smc = []
     order = smc + [i for i in usable if i not in smc]
     blocks: list[Any] = []
     sizes: list[int] = []
