@@ -547,8 +547,8 @@ class FleetCore:
         else:
             inbox = net.deliver(self.t, *args, mask=mask)
             connected = (inbox.leader_weight > 0.0).astype(float)
-            status = net.status()
-            self._disconnected, self._isolated = status["disconnected"], status["isolated"]
+            # the two flags the results carry (status() also builds A* and more: ~0.3 ms)
+            self._disconnected, self._isolated = net.disconnected, net.isolated
         obs = self.layout.encode(xm, connected, inbox)
         if mask is None or self._obs is None:
             self._obs = obs

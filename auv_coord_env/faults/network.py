@@ -1058,6 +1058,12 @@ class Network:
             reach = new
         return (~reach).reshape(self.batch_shape + (self.n_vehicles,))
 
+    @property
+    def isolated(self) -> np.ndarray:
+        """Where a vehicle had no usable input at the last :meth:`deliver` (the isolation
+        policy applied), shape ``batch_shape + (N,)``; ``status()["isolated"]``."""
+        return self._isolated.reshape(self.batch_shape + (self.n_vehicles,)).copy()
+
     def status(self) -> dict[str, np.ndarray]:
         """Connectivity and fault state after the last :meth:`deliver`, for ``infos``.
 
@@ -1080,7 +1086,7 @@ class Network:
         leader_age = np.where(held >= 0, (last - held) * self.dt, 0.0)
         return {
             "disconnected": self.disconnected,
-            "isolated": self._isolated.reshape(bs + (n,)).copy(),
+            "isolated": self.isolated,
             "n_inputs": self._n_inputs.reshape(bs + (n,)).copy(),
             "link_up": self._link_up.reshape(bs + (n, self.n_slots)).copy(),
             "leader_link_up": self._lead_up.reshape(bs + (n,)).copy(),
