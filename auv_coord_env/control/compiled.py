@@ -46,14 +46,7 @@ W_PARAMS = ("lam", "t", "k", "n", "sgn", "phi", "adaptive", "k2", "k3", "n_max",
 if NUMBA_AVAILABLE:
     from numba import njit
 
-    @njit(cache=True, inline="always")
-    def _clip(v, lo, hi):  # pragma: no cover
-        """``np.clip`` for one float (NaN passes through, as in numpy)."""
-        if v < lo:
-            v = lo
-        if v > hi:
-            v = hi
-        return v
+    from ..dynamics.kernel import clip_scalar as _clip  # np.clip for one float
 
     @njit(cache=True, inline="always")
     def _sign(v):  # pragma: no cover

@@ -207,7 +207,7 @@ if NUMBA_AVAILABLE:
         register_jitable(_fn)
 
     @njit(cache=True, inline="always")
-    def _clip(v, lo, hi):  # pragma: no cover
+    def clip_scalar(v, lo, hi):  # pragma: no cover
         """``np.clip`` for one float (NaN passes through, as in numpy)."""
         # Explicit comparisons, not min/max, to keep numpy's NaN semantics.
         if v < lo:
@@ -247,7 +247,7 @@ if NUMBA_AVAILABLE:
         cf = _row(tab, i if tab.shape[0] > 1 else 0)
         lim = cf[equations.C_RUDDER_LIMIT]
         max_move = cf[equations.C_RUDDER_RATE_LIMIT] * h
-        target = _clip(command[i], -lim, lim)
+        target = clip_scalar(command[i], -lim, lim)
         e0 = e1 = e2 = 0.0
         if has_ext:
             e0 = ext[i, 0]
@@ -268,7 +268,7 @@ if NUMBA_AVAILABLE:
         x5 = x[i, 5]
         for _ in range(substeps):
             if rate_limited:
-                d = d + _clip(target - d, -max_move, max_move)
+                d = d + clip_scalar(target - d, -max_move, max_move)
             else:
                 d = target
             # the four stages of rk4_step; a stage's state is x + f k (f = h/2, h/2, h)
@@ -332,12 +332,12 @@ if NUMBA_AVAILABLE:
             for c in range(6):
                 st[c, i] = x[start + i, c]
             st[6, i] = rudder[start + i]
-            target[i] = _clip(command[start + i], -lim, lim)
+            target[i] = clip_scalar(command[start + i], -lim, lim)
         d = st[6]
         for _ in range(substeps):
             for i in range(n):
                 if rate_limited:
-                    d[i] = d[i] + _clip(target[i] - d[i], -max_move, max_move)
+                    d[i] = d[i] + clip_scalar(target[i] - d[i], -max_move, max_move)
                 else:
                     d[i] = target[i]
             for stage in range(4):
@@ -409,7 +409,7 @@ if NUMBA_AVAILABLE:
             advance_vehicle(np.int64(i), x, rudder, command, tab, ext, has_ext, cur, has_cur,
                             rate_limited, h, substeps, x_out, r_out)
 
-    for _disp in (_clip, _row, advance_vehicle, advance_chunk, _step_serial, _step_parallel):
+    for _disp in (clip_scalar, _row, advance_vehicle, advance_chunk, _step_serial, _step_parallel):
         cache_depends_on(_disp, equations)
 
 
