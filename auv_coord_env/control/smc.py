@@ -484,7 +484,10 @@ class GroupedSlidingModeController(SlidingModeController):
     may differ per world.  ``compute(..., sigma=)``: the proof's signal ``(L^-T S)_i``,
     (B, N) or a function of the surfaces giving it, read in the worlds whose adaptation
     signal is ``"centralised"`` only.  (The base class's ``smc`` is unused: the gains are
-    the ``controllers``'.)
+    the ``controllers``'.)  ``backend``: ``"auto"`` (default) computes the step with the
+    numba kernels of :mod:`.compiled` where numba is installed, ``"numba"`` insists on
+    them, ``"numpy"`` runs the code here (the reference; the two agree to ~1e-13 and
+    differ only in rounding order).
     """
 
     def __init__(self, controllers: Sequence[SlidingModeController], *,
