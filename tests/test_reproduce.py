@@ -209,3 +209,29 @@ def test_the_figure_worker_draws_the_serial_figures(tmp_path):
     assert len(names) == 7 and names == sorted(p.name for p in parallel.iterdir())
     for name in names:
         assert (serial / name).read_bytes() == (parallel / name).read_bytes(), name
+
+
+def test_a_free_core_is_judged_by_the_runnable_tasks_now(monkeypatch, tmp_path):
+    """reproduce()'s default: the figure worker only where a second core is free now
+    (/proc/loadavg's runnable count, less this process), not by the 1-minute average."""
+    import builtins
+    import os
+
+    from auv_coord_env.experiments import reproduce as rp
+
+    real_open = builtins.open
+
+    def loadavg(text):
+        fake = tmp_path / "loadavg"
+        fake.write_text(text)
+        monkeypatch.setattr(builtins, "open", lambda p, *a, **k: real_open(
+            fake if p == "/proc/loadavg" else p, *a, **k))
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    loadavg("1.90 1.50 1.20 1/117 27453\n")  # the runs before, but only us runnable now
+    assert rp._free_core()
+    loadavg("0.10 0.10 0.10 2/117 27453\n")  # another task running beside us
+    assert not rp._free_core()
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    loadavg("0.00 0.00 0.00 1/117 27453\n")
+    assert not rp._free_core()

@@ -599,8 +599,9 @@ def reproduce(
 
     ``parallel``: a second (spawned) process loads matplotlib while this one simulates,
     then draws half the figures (the same files as ``parallel=False``).  None (default):
-    only if a core is free (2 cores or more, 1-minute load average <= cores - 1): the
-    worker's own imports cost about 1.5 s of CPU, which a busy machine pays in wall time."""
+    only if a core is free (:func:`_free_core`: 2 usable cores or more and no more than
+    ``cores - 2`` other runnable tasks): the worker's own imports cost about 1.5 s of CPU,
+    which a busy machine pays in wall time."""
     setup = PaperSetup(duration=duration, dt=dt)
     if parallel is None:  # a second process pays only with a free core
         parallel = _free_core()
