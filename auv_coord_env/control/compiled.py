@@ -31,7 +31,7 @@ __all__ = ["COMPILED_AVAILABLE", "LOOP_TERMS", "W_PARAMS", "grouped_law", "loop_
 
 COMPILED_AVAILABLE = NUMBA_AVAILABLE
 
-#: Rows of the ``terms`` array (8, B, N) that :func:`loop_terms` fills.
+#: Rows of the ``terms`` array (7, B, N) that :func:`loop_terms` fills.
 LOOP_TERMS = ("z_tilde", "theta_f", "theta_d_acc", "e", "e_rate", "s", "xi")
 (_ZT, _TF, _TDA, _E, _ER, _S, _XI) = range(len(LOOP_TERMS))
 

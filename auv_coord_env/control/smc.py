@@ -552,6 +552,7 @@ class GroupedSlidingModeController(SlidingModeController):
              self._k2, self._k3, self._n_max, self._deadzone, self._windup,
              self._windup_on, self._use_xi, self._use_surface, self._c_lo, self._c_hi,
              self._k1[:, 0, :]], axis=1).astype(float))
+        assert self._wpar.shape[1] == len(compiled.W_PARAMS)  # the kernel's column order
         self._any_centralised = bool(self.centralised.any())
         self._model_a = np.asarray(self.model.a, dtype=float)
         self._loop_gains = np.array([self.depth.lambda_z, self.depth.phi_z,
