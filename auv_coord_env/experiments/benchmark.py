@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import importlib
 import json
 import math
 import re
@@ -566,7 +565,7 @@ def fly_together(policies: Sequence[PolicySpec | str], scenario: BenchmarkScenar
         return out
     core = FleetCore(cfg, n_worlds=episodes * len(usable))
     # the SMC family first, as one grouped controller over its worlds; then the others
-    scripted = importlib.import_module(load_baselines().__name__ + ".scripted")
+    scripted = load_baselines().scripted  # the SMC policy classes
     made = {i: _make_scripted(specs[i], core, sc) if not specs[i].learned else None
             for i in usable}
     # (one SMC policy too: every batched SMC run then takes the grouped controller's

@@ -215,4 +215,3 @@ def _mean_action_fn(model: Any) -> Any:
     except Exception:  # an SB3 whose internals differ: keep predict
         return None
     return mean_action if same else None
-
