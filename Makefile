@@ -90,10 +90,10 @@ test-distributed-pinned: $(VENV_PINNED)/.installed
 	  tests/test_pettingzoo_env.py tests/test_gym_envs.py
 
 # Policies of a run: $(1) plus ppo:M for each M of $(PPO_MODELS) whose model exists, when
-# stable-baselines3 is installed.
+# stable-baselines3 is installed (found, not imported: its import alone takes ~3 s).
 define with_ppo
 POLICIES="$(1)"; \
-if $(PY) -c "import stable_baselines3" 2>/dev/null; then \
+if $(PY) -c "import importlib.util as u; raise SystemExit(u.find_spec('stable_baselines3') is None)" 2>/dev/null; then \
   for m in $(PPO_MODELS); do \
     if [ -f "$$m/model.zip" ]; then POLICIES="$$POLICIES,ppo:$$m"; \
     else echo "note: no shipped model at $$m/model.zip"; fi; \
@@ -163,7 +163,10 @@ test-slow: $(VENV)/.installed
 	$(PY) -m pytest -q -m slow
 
 # The lint gate: the pinned tools of the `lint` extra, the rules of pyproject.toml.
-$(VENV)/.installed-lint: $(VENV)/.installed
+# mypy checks the RLlib engine against Ray's own types: with the distributed extra
+# installed, as make test installs it (without Ray its types are Any, and the result of
+# the gate would depend on what this venv happens to hold).
+$(VENV)/.installed-lint: $(VENV)/.installed-distributed
 	$(PY) -m pip install -q -e ".[lint]"
 	touch $@
 

@@ -11,6 +11,8 @@
   ``auv-coord benchmark`` and ``auv-coord robustness`` run their units of work (the
   policies of one scenario, one batch of episodes -> rows).  Results come back in the
   order of ``items``, so the rows, and the CSV, are those of the local run.
+* :class:`LocalPool` - the spawned worker processes of ``workers`` > 1, kept open
+  across several batches of work when the caller holds one.
 
 ``fn`` and the items are pickled (cloudpickle) to the workers: ``fn`` must be a
 module-level function of a package the workers can import (``auv_coord_env`` installed
@@ -25,7 +27,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
-__all__ = ["LOCAL", "ray_session", "run_tasks"]
+__all__ = ["LOCAL", "LocalPool", "ray_session", "run_tasks"]
 
 #: The address that starts a private local Ray instance.
 LOCAL = "local"
@@ -105,7 +107,8 @@ def ray_session(address: str | None = LOCAL, *, num_cpus: int | None = None
 
 def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = None, *,
               num_cpus: int | None = None, workers: int = 1,
-              on_result: Callable[[int, R], None] | None = None) -> list[R]:
+              on_result: Callable[[int, R], None] | None = None,
+              pool: LocalPool | None = None) -> list[R]:
     """``[fn(item) for item in items]``; as one Ray task per item when ``address`` is given,
     or in ``workers`` local processes.
 
@@ -122,10 +125,13 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = No
         CPUs of a local Ray instance (``address="local"``).
     workers
         Without ``address``: 1 runs the items here, one after the other; W > 1 runs
-        them in W spawned processes of this machine (:func:`_run_local_pool`).
+        them in W spawned processes of this machine (:class:`LocalPool`).
     on_result
         Called as ``on_result(index, result)`` for each result, in the order of
         ``items`` (e.g. a progress line).
+    pool
+        Without ``address``: a running :class:`LocalPool` to take the items (instead of
+        ``workers``; a caller with more work to follow keeps its processes).
 
     Returns
     -------
@@ -134,21 +140,23 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = No
         exception here (Ray wraps it in a ``RayTaskError`` that is also an instance of
         the original exception class).
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
-    if address is not None and workers != 1:
+    _check_workers(workers)
+    if address is not None and (workers != 1 or pool is not None):
         raise ValueError(f"workers: local worker processes ({workers}) and a Ray address "
                          f"({address!r}) exclude each other; Ray places the tasks itself")
     work: Sequence[T] = list(items)
     out: list[R] = []
-    if address is None and (workers == 1 or len(work) <= 1):
+    if address is None and pool is None and (workers == 1 or len(work) <= 1):
         for i, item in enumerate(work):
             out.append(fn(item))
             if on_result is not None:
                 on_result(i, out[-1])
         return out
     if address is None:
-        return _run_local_pool(fn, work, workers, on_result)
+        if pool is not None:
+            return pool.map(fn, work, on_result)
+        with LocalPool(min(workers, len(work))) as own:
+            return own.map(fn, work, on_result)
     with ray_session(address, num_cpus=num_cpus) as ray:
         remote = ray.remote(num_cpus=1)(fn)
         refs = [remote.remote(item) for item in work]
@@ -159,41 +167,103 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], address: str | None = No
     return out
 
 
-def _run_local_pool(fn: Callable[[T], R], work: Sequence[T], workers: int,
-                    on_result: Callable[[int, R], None] | None) -> list[R]:
-    """The items in ``workers`` spawned processes (``concurrent.futures``), results in
-    order.  Each item is pickled with cloudpickle where installed (a learned policy's
-    model holds closures that the standard pickle refuses; Ray pickles the same way; the
-    learned policies' extra brings it, with gymnasium), else with pickle.  Spawned, not
-    forked: a fork of a process whose torch or numba thread pools have started can hang.
-    The workers use the torch thread count of this process, if it has imported torch.
-    """
-    import concurrent.futures
-    import multiprocessing
-    import sys
+def _check_workers(workers: object) -> None:
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
 
-    cloudpickle = _pickler()
-    threads = None
-    if "torch" in sys.modules:
-        threads = int(sys.modules["torch"].get_num_threads())
-    ctx = multiprocessing.get_context("spawn")
-    out: list[R] = []
-    with concurrent.futures.ProcessPoolExecutor(
-            max_workers=min(workers, len(work)), mp_context=ctx,
-            initializer=_init_worker, initargs=(threads,)) as pool:
-        futures = [pool.submit(_call_pickled, cloudpickle.dumps((fn, item))) for item in work]
-        for i, fut in enumerate(futures):
-            out.append(cloudpickle.loads(fut.result()))
+
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class LocalPool:
+    """``workers`` spawned processes of this machine that take tasks until the pool closes.
+
+    One pool can serve several batches of work (the benchmark's units, then its figures
+    as each scenario completes), so the workers start and import once.  Each task is
+    pickled with cloudpickle where installed (a learned policy's model holds closures
+    that the standard pickle refuses; Ray pickles the same way; the learned policies'
+    extra brings it, with gymnasium), else with pickle.  Spawned, not forked: a fork of
+    a process whose torch or numba thread pools have started can hang.  If this process
+    has imported torch, the workers use its torch thread count, at most the usable cores
+    divided among the workers (W workers with a full thread pool each oversubscribe the
+    cores: measured 3x slower on 2 cores).  Use it as a context manager: leaving the
+    block waits for the submitted tasks, or cancels the queued ones on an exception.
+    """
+
+    def __init__(self, workers: int) -> None:
+        import concurrent.futures
+        import multiprocessing
+        import sys
+
+        _check_workers(workers)
+        self.workers = workers
+        self._pickle = _pickler()
+        threads = None
+        if "torch" in sys.modules:
+            threads = max(1, min(int(sys.modules["torch"].get_num_threads()),
+                                 _usable_cores() // workers))
+        self._executor = concurrent.futures.ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker, initargs=(threads,))
+
+    def submit(self, fn: Callable[[T], R], item: T) -> Callable[[], R]:
+        """Queue ``fn(item)``; returns a function that waits for the result and gives it
+        (or raises the task's exception)."""
+        future = self._executor.submit(_call_pickled, self._pickle.dumps((fn, item)))
+        return lambda: self._pickle.loads(future.result())
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T],
+            on_result: Callable[[int, R], None] | None = None) -> list[R]:
+        """``[fn(item) for item in items]`` in the workers, results (and ``on_result``
+        calls) in order; tasks submitted from ``on_result`` queue behind these."""
+        pending = [self.submit(fn, item) for item in items]
+        out: list[R] = []
+        for i, result in enumerate(pending):
+            out.append(result())
             if on_result is not None:
                 on_result(i, out[-1])
-    return out
+        return out
+
+    def close(self, cancel: bool = False) -> None:
+        """Stop the workers once their tasks are done (``cancel``: drop the queued ones)."""
+        self._executor.shutdown(wait=True, cancel_futures=cancel)
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        self.close(cancel=exc_type is not None)
 
 
 def _init_worker(threads: int | None) -> None:
+    from multiprocessing import util
+
+    # the lowest exit priority: after multiprocessing's own clean-up at the worker's end
+    util.Finalize(None, _end_worker, exitpriority=-100)
     if threads is not None:
         import torch
 
         torch.set_num_threads(threads)
+
+
+def _end_worker() -> None:
+    """A pool worker's last step: its atexit handlers, flushed streams, then ``os._exit``.
+    The interpreter teardown it skips takes ~1 s with torch and numba loaded, and the
+    pool's ``shutdown`` waits for it; the pool reads no exit status of its workers."""
+    import atexit
+    import sys
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+    os._exit(0)
 
 
 def _pickler() -> Any:

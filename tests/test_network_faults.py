@@ -366,6 +366,41 @@ def test_markov_link_failures_reach_stationary_up_fraction():
     assert abs(frac - p) < 3 * math.sqrt(p * (1 - p) / count * (1 + rho) / (1 - rho))
 
 
+def _reachable_from_leader(adjacency: np.ndarray) -> np.ndarray:
+    """Per world, which vehicles have a directed path from v0 in ``A*`` (row = receiver),
+    by a plain graph search: the reference for ``Network.disconnected``."""
+    out = []
+    for a in adjacency:
+        seen, todo = {0}, [0]
+        while todo:
+            j = todo.pop()
+            for i in np.nonzero(a[:, j] > 0)[0]:
+                if int(i) not in seen:
+                    seen.add(int(i))
+                    todo.append(int(i))
+        out.append([i + 1 in seen for i in range(a.shape[0] - 1)])
+    return np.array(out)
+
+
+def test_disconnected_follows_every_link_flip():
+    """``disconnected`` searches again only when the links change (cached otherwise): on a
+    chain whose links (the leader's too) fail and recover at random it stays what a fresh
+    search of the working graph gives, step by step, and it changes during the run."""
+    topo = TopologySchedule.markov(p_fail=0.2, p_recover=0.3, include_leader=True)
+    chain = CommGraph(np.diag(np.ones(3), -1))  # v0 -> 1 -> 2 -> 3 (row = receiver)
+    net = Network(chain, topology=topo, dt=DT, batch_shape=4)
+    net.reset(np.random.default_rng(5))
+    seen = set()
+    for _ in run(net, 200, 4):
+        want = ~_reachable_from_leader(net.adjacency)
+        got = net.disconnected
+        np.testing.assert_array_equal(got, want)
+        got[...] = ~want  # the caller's copy: the cache keeps its own
+        np.testing.assert_array_equal(net.disconnected, want)
+        seen.add(want.tobytes())
+    assert len(seen) > 5
+
+
 def test_recovered_link_never_delivers_data_from_before_the_outage():
     # v2 <- v1 is down for 0.3 s <= t < 0.6 s; with a delay of 2 steps the slot
     # stays empty until the first packet sent after the recovery arrives.

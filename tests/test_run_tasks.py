@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from auv_coord_env.distributed import run_tasks
+from auv_coord_env.distributed import LocalPool, run_tasks
 from auv_coord_env.streams import WorldStreams
 
 
@@ -34,6 +35,56 @@ def test_bad_worker_counts_are_refused(workers):
 def test_workers_and_a_ray_address_exclude_each_other():
     with pytest.raises(ValueError, match="workers"):
         run_tasks(math.factorial, [1], "local", workers=2)
+
+
+def test_one_pool_serves_several_batches_and_tasks_queued_from_a_result():
+    """The benchmark's pattern: the units through ``run_tasks(pool=...)``, a follow-up
+    task queued from ``on_result`` (a scenario's figures), then more work, one pool."""
+    later = {}
+    with LocalPool(2) as pool:
+        first = run_tasks(math.factorial, [4, 5, 6], pool=pool,
+                          on_result=lambda i, r: later.setdefault(i, pool.submit(math.isqrt, r)))
+        assert first == [24, 120, 720]
+        assert [later[i]() for i in range(3)] == [4, 10, 26]
+        assert pool.map(abs, [-3, 2]) == [3, 2]
+    with pytest.raises(ValueError, match="workers"):
+        run_tasks(math.factorial, [1], "local", pool=LocalPool(1))
+
+
+def _note_at_exit(path: str) -> int:
+    import atexit
+    import os
+    from pathlib import Path
+
+    atexit.register(Path(path).write_text, "ran")
+    return os.getpid()
+
+
+def test_pool_workers_run_their_atexit_handlers_before_the_quick_exit(tmp_path):
+    """A worker ends with ``os._exit`` (no interpreter teardown); its atexit handlers run
+    first, and the pool closes without waiting on it."""
+    paths = [str(tmp_path / f"w{i}") for i in range(2)]
+    with LocalPool(2) as pool:
+        pids = pool.map(_note_at_exit, paths)
+    assert all(p > 0 for p in pids)
+    assert [Path(p).read_text() for p in paths] == ["ran", "ran"]
+
+
+def test_pool_workers_share_the_cores_among_their_torch_threads():
+    """W workers with this process's torch pool each would oversubscribe the cores (3x
+    slower, measured): a worker gets at most usable cores // W threads."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("cloudpickle")  # the lambda below is pickled by value
+    import os
+
+    saved = torch.get_num_threads()
+    torch.set_num_threads(8)
+    try:
+        with LocalPool(2) as pool:
+            got = pool.map(lambda _: __import__("torch").get_num_threads(), [0, 1])
+    finally:
+        torch.set_num_threads(saved)
+    assert got == [max(1, min(8, len(os.sched_getaffinity(0)) // 2))] * 2
 
 
 @pytest.mark.parametrize("shape", [(4,), (4, 3), (4, 3, 2), (4, 0)])

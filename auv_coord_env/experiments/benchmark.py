@@ -67,7 +67,7 @@ import numpy as np
 
 from .. import metrics
 from .._baselines import load as load_baselines
-from ..distributed import run_tasks  # imports ray only when given an address
+from ..distributed import LocalPool, run_tasks  # imports ray only when given an address
 from ..dynamics.vehicle import Vehicle, get_vehicle
 from ..envs.config import OBSERVATION_KEYS, EnvConfig, load_scenario
 from ..envs.core import FleetCore
@@ -827,6 +827,12 @@ def run_benchmark(
     units = plan_units(resolved, scs, episodes, seed, batch=batch, group=group, band=band,
                        keep=plot_episodes)
     outcomes: dict[tuple[str, str], UnitOutcome] = {}
+    # worker processes: one pool for the units and then the figures, and a scenario's
+    # trajectory figures are queued as soon as its last unit is in (they fill the
+    # workers' idle tail while the last units fly)
+    pool = LocalPool(min(workers, len(units))) if ray is None and workers > 1 else None
+    left = {sc.name: sum(u.scenario.name == sc.name for u in units) for sc in scs}
+    figures: dict[str, Callable[[], list[Path]]] = {}
 
     def collect(i: int, unit_outcomes: list[UnitOutcome]) -> None:
         sc = units[i].scenario
@@ -840,30 +846,55 @@ def run_benchmark(
                 ok = sum(r["success"] for r in outcome[0])
                 progress(f"{spec.name:>12} on {sc.name}: {episodes} episodes, success "
                          f"{ok}/{episodes}")
+        left[sc.name] -= 1
+        if pool is not None and out is not None and not left[sc.name]:
+            Path(out).mkdir(parents=True, exist_ok=True)
+            one = _scenario_view(sc.name, names, band, {
+                (sc.name, p): o[1] for (s, p), o in outcomes.items()
+                if s == sc.name and not isinstance(o, str)})
+            for kind in ("depths", "overlays"):
+                figures[f"{kind}:{sc.name}"] = pool.submit(_draw_figures, (kind, one, Path(out)))
 
-    run_tasks(fly_benchmark_unit, units, ray, workers=workers, on_result=collect)
-    for sc in scs:  # rows in (scenario, policy) order, however the units were formed
-        for spec in resolved:
-            outcome = outcomes[(sc.name, spec.name)]
-            if isinstance(outcome, str):
-                skipped.append((spec.name, sc.name, outcome))
-            else:
-                rows.extend(outcome[0])
-                logs[(sc.name, spec.name)] = outcome[1]
-    if not rows:
-        raise ValueError(f"no policy can run in these scenarios: {skipped}")
-    settings = {
-        "policies": names, "scenarios": sc_names, "episodes": episodes, "seed": seed,
-        "duration_s": {s.name: s.config.duration for s in scs}, "batch": batch,
-        "group": group, "band_m": band,
-        "initial_depth_range_m": None if initial_depth_range is None
-        else list(initial_depth_range),
-        "descriptions": {s.name: s.description for s in scs}, "command": command,
-    }
-    result = BenchmarkResult(rows, summarize(rows), skipped, logs, settings)
-    if out is not None:
-        result.files = write_outputs(result, Path(out), workers=workers)
+    try:
+        run_tasks(fly_benchmark_unit, units, ray, workers=workers, on_result=collect,
+                  pool=pool)
+        for sc in scs:  # rows in (scenario, policy) order, however the units were formed
+            for spec in resolved:
+                outcome = outcomes[(sc.name, spec.name)]
+                if isinstance(outcome, str):
+                    skipped.append((spec.name, sc.name, outcome))
+                else:
+                    rows.extend(outcome[0])
+                    logs[(sc.name, spec.name)] = outcome[1]
+        if not rows:
+            raise ValueError(f"no policy can run in these scenarios: {skipped}")
+        settings = {
+            "policies": names, "scenarios": sc_names, "episodes": episodes, "seed": seed,
+            "duration_s": {s.name: s.config.duration for s in scs}, "batch": batch,
+            "group": group, "band_m": band,
+            "initial_depth_range_m": None if initial_depth_range is None
+            else list(initial_depth_range),
+            "descriptions": {s.name: s.description for s in scs}, "command": command,
+        }
+        result = BenchmarkResult(rows, summarize(rows), skipped, logs, settings)
+        if out is not None:
+            result.files = write_outputs(result, Path(out), workers=workers, pool=pool,
+                                         drawing=figures)
+    except BaseException:
+        if pool is not None:
+            pool.close(cancel=True)
+        raise
+    if pool is not None:
+        pool.close()
     return result
+
+
+def _scenario_view(scenario: str, policies: Sequence[str], band: float,
+                   logs: dict[tuple[str, str], list[Episode]]) -> BenchmarkResult:
+    """What the trajectory figures of one scenario read (:func:`plot_depths`,
+    :func:`plot_overlays`): its logs and the settings they use, nothing else pickled."""
+    return BenchmarkResult([], {}, [], logs, {"scenarios": [scenario],
+                                              "policies": list(policies), "band_m": band})
 
 
 def summarize(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95
@@ -1027,15 +1058,28 @@ def slug(name: str) -> str:
 
 def _draw_figures(task: tuple[str, BenchmarkResult, Path]) -> list[Path]:
     """One figure family of :func:`write_outputs` (a module-level function: a task of
-    :func:`~auv_coord_env.distributed.run_tasks`)."""
+    :func:`~auv_coord_env.distributed.run_tasks`); ``"bars:<i>:<n>"``: every n-th bar
+    chart from the i-th."""
     kind, result, out = task
+    if kind.startswith("bars:"):
+        first, step = (int(x) for x in kind.split(":")[1:])
+        return plot_bars(result, out, METRICS[first::step])
     draw = {"depths": plot_depths, "overlays": plot_overlays, "bars": plot_bars}[kind]
     return draw(result, out)
 
 
-def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1) -> list[Path]:
+#: The bar charts in this many tasks when there are worker processes (13 charts,
+#: ~0.6 s each: in one task they are the last worker's long tail).
+_BAR_TASKS = 3
+
+
+def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1,
+                  pool: LocalPool | None = None,
+                  drawing: Mapping[str, Callable[[], list[Path]]] | None = None) -> list[Path]:
     """Write results.csv, summary.md, summary.json and the figures into ``out``; the
-    three figure families in ``workers`` processes (the same PNGs)."""
+    figures in ``workers`` processes, or in ``pool`` (the same PNGs).  ``drawing``:
+    figure tasks already queued in ``pool``, ``"depths:<scenario>"`` /
+    ``"overlays:<scenario>"`` -> the wait for their paths; the others are queued here."""
     out.mkdir(parents=True, exist_ok=True)
     files = [write_results(result.rows, out / "results.csv")]
     md = out / "summary.md"
@@ -1047,9 +1091,31 @@ def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1) -> list[
     files += [md, js]
     # the bars need only the summary: no logs pickled to their worker
     light = dataclasses.replace(result, logs={}, rows=[])
-    tasks = [("depths", result, out), ("overlays", result, out), ("bars", light, out)]
-    for paths in run_tasks(_draw_figures, tasks, workers=workers):
-        files += paths
+    if pool is None and workers == 1:
+        for kind, res in (("depths", result), ("overlays", result), ("bars", light)):
+            files += _draw_figures((kind, res, out))
+        return files
+    own = pool if pool is not None else LocalPool(min(workers, 3))
+    try:
+        queued = dict(drawing or {})
+        band = result.settings["band_m"]
+        for kind in ("depths", "overlays"):
+            for sc in result.settings["scenarios"]:
+                if f"{kind}:{sc}" not in queued:
+                    one = _scenario_view(sc, result.settings["policies"], band, {
+                        k: v for k, v in result.logs.items() if k[0] == sc})
+                    queued[f"{kind}:{sc}"] = own.submit(_draw_figures, (kind, one, out))
+        bars = [own.submit(_draw_figures, (f"bars:{i}:{_BAR_TASKS}", light, out))
+                for i in range(_BAR_TASKS)]
+        for kind in ("depths", "overlays"):
+            for sc in result.settings["scenarios"]:
+                files += queued[f"{kind}:{sc}"]()
+        by_name = {p.name: p for wait in bars for p in wait()}
+        files += [by_name[f"bar_{m.column}.png"] for m in METRICS
+                  if f"bar_{m.column}.png" in by_name]
+    finally:
+        if own is not pool:
+            own.close()
     return files
 
 
@@ -1179,14 +1245,15 @@ def error_bar(stat: Mapping[str, Any]) -> tuple[float, float]:
     return hw, hw
 
 
-def plot_bars(result: BenchmarkResult, out: Path) -> list[Path]:
-    """``bar_<metric>.png``: per metric, groups = scenarios, bars = policies, 95 % CI bars
-    (Student-t; the Wilson bounds for the 0/1 columns)."""
+def plot_bars(result: BenchmarkResult, out: Path, metrics: Sequence[Metric] = METRICS
+              ) -> list[Path]:
+    """``bar_<metric>.png``: per metric (of ``metrics``), groups = scenarios, bars =
+    policies, 95 % CI bars (Student-t; the Wilson bounds for the 0/1 columns)."""
     paths = []
     scs = result.settings["scenarios"]
     pols = result.settings["policies"]
     width = 0.8 / max(1, len(pols))
-    for m in METRICS:
+    for m in metrics:
         fig = new_figure(figsize=(max(5.0, 1.2 + 1.1 * len(scs) * max(1, len(pols)) * 0.5), 3.6))
         ax = fig.subplots()
         values = []

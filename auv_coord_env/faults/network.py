@@ -670,6 +670,8 @@ class Network:
         self._lead_up = np.broadcast_to(self._raw_lead[0] > 0, (b, n)).copy()
         self._isolated = np.zeros((b, n), dtype=bool)
         self._n_inputs = np.zeros((b, n), dtype=np.int64)
+        # (link_up, lead_up, disconnected) of the last reachability search
+        self._reach: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._last: dict[str, np.ndarray] | None = None
         self._lead = _Channel(
             b, self._lead_depth, np.zeros(n, dtype=np.int64), 1, 2
@@ -1050,13 +1052,20 @@ class Network:
 
         Shape ``batch_shape + (N,)``.
         """
-        reach = self._lead_up.copy()
-        for _ in range(self.n_vehicles):
-            new = self._lead_up | np.any(self._link_up & reach[:, self._src0], axis=-1)
-            if np.array_equal(new, reach):
-                break
-            reach = new
-        return (~reach).reshape(self.batch_shape + (self.n_vehicles,))
+        up, lead_up = self._link_up, self._lead_up
+        last = self._reach
+        # the links change at a switch or a Markov flip only: search again only then
+        # (the core reads this every step; the search was 5 % of a faulty benchmark)
+        if (last is None or not np.array_equal(last[0], up)
+                or not np.array_equal(last[1], lead_up)):
+            reach = lead_up.copy()
+            for _ in range(self.n_vehicles):
+                new = lead_up | np.any(up & reach[:, self._src0], axis=-1)
+                if np.array_equal(new, reach):
+                    break
+                reach = new
+            last = self._reach = (up.copy(), lead_up.copy(), ~reach)
+        return last[2].reshape(self.batch_shape + (self.n_vehicles,)).copy()
 
     @property
     def isolated(self) -> np.ndarray:
