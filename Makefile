@@ -102,7 +102,18 @@ else \
   echo "note: stable-baselines3 is not installed (make rl): running the scripted policies only"; \
 fi
 endef
-main: $(VENV)/.installed
+# The numba kernels of the main job compiled into their on-disk cache (numba's cache=True,
+# __pycache__ beside the sources) as the last install step: short runs of the reproduction
+# and of the scripted benchmark (~20 s on 2 cores, once).  Without it the first run
+# compiles them itself (the reproduction: 18 s instead of 4.6 s, measured).
+$(VENV)/.compiled: $(VENV)/.installed auv_coord_env/dynamics/kernel.py auv_coord_env/control/compiled.py
+	$(PY) -m auv_coord_env reproduce --duration 1 --out $(OUT)/.compile/reproduction --quiet
+	$(PY) -m auv_coord_env benchmark --policies scripted --scenarios paper,paper_faults \
+	  --episodes 2 --duration 1 --out $(OUT)/.compile/benchmark --overwrite --quiet > /dev/null
+	rm -rf $(OUT)/.compile
+	touch $@
+
+main: $(VENV)/.compiled
 	@$(MAKE) --no-print-directory rl || echo "note: could not install the rl extra (torch==2.13.0, stable-baselines3); the benchmark runs without the learned policy"
 	$(PY) -m auv_coord_env reproduce --out $(OUT)/reproduction
 	@$(MAKE) --no-print-directory benchmark
