@@ -90,10 +90,11 @@ test-distributed-pinned: $(VENV_PINNED)/.installed
 	  tests/test_pettingzoo_env.py tests/test_gym_envs.py
 
 # Policies of a run: $(1) plus ppo:M for each M of $(PPO_MODELS) whose model exists, when
-# stable-baselines3 is installed (found, not imported: its import alone takes ~3 s).
+# stable-baselines3 and torch are installed (found, not imported: the import alone takes
+# ~3 s).
 define with_ppo
 POLICIES="$(1)"; \
-if $(PY) -c "import importlib.util as u; raise SystemExit(u.find_spec('stable_baselines3') is None)" 2>/dev/null; then \
+if $(PY) -c "import importlib.util as u; raise SystemExit(not all(u.find_spec(m) for m in ('torch', 'stable_baselines3')))" 2>/dev/null; then \
   for m in $(PPO_MODELS); do \
     if [ -f "$$m/model.zip" ]; then POLICIES="$$POLICIES,ppo:$$m"; \
     else echo "note: no shipped model at $$m/model.zip"; fi; \
@@ -106,7 +107,8 @@ endef
 # __pycache__ beside the sources) as the last install step: short runs of the reproduction
 # and of the scripted benchmark (~20 s on 2 cores, once).  Without it the first run
 # compiles them itself (the reproduction: 18 s instead of 4.6 s, measured).
-$(VENV)/.compiled: $(VENV)/.installed auv_coord_env/dynamics/kernel.py auv_coord_env/control/compiled.py
+$(VENV)/.compiled: $(VENV)/.installed auv_coord_env/dynamics/kernel.py \
+                   auv_coord_env/control/compiled.py auv_coord_env/envs/fused.py
 	$(PY) -m auv_coord_env reproduce --duration 1 --out $(OUT)/.compile/reproduction --quiet
 	$(PY) -m auv_coord_env benchmark --policies scripted --scenarios paper,paper_faults \
 	  --episodes 2 --duration 1 --out $(OUT)/.compile/benchmark --overwrite --quiet > /dev/null
@@ -176,7 +178,8 @@ test-slow: $(VENV)/.installed
 # The lint gate: the pinned tools of the `lint` extra, the rules of pyproject.toml.
 # mypy checks the RLlib engine against Ray's own types: with the distributed extra
 # installed, as make test installs it (without Ray its types are Any, and the result of
-# the gate would depend on what this venv happens to hold).
+# the gate would depend on what this venv happens to hold).  So lint needs Ray's wheel
+# for this Python, as make test's RLlib tests do.
 $(VENV)/.installed-lint: $(VENV)/.installed-distributed
 	$(PY) -m pip install -q -e ".[lint]"
 	touch $@

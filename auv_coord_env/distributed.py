@@ -253,7 +253,11 @@ def _init_worker(threads: int | None) -> None:
 def _end_worker() -> None:
     """A pool worker's last step: its atexit handlers, flushed streams, then ``os._exit``.
     The interpreter teardown it skips takes ~1 s with torch and numba loaded, and the
-    pool's ``shutdown`` waits for it; the pool reads no exit status of its workers."""
+    pool's ``shutdown`` waits for it; the pool reads no exit status of its workers (a
+    broken worker is found by its process ending, not by its status).  Skipped with the
+    teardown: ``threading``'s own exit hooks, so a task must not leave non-daemon
+    threads or executors running; and the exit status is 0 even where the worker loop
+    itself failed (multiprocessing has printed that traceback by then)."""
     import atexit
     import sys
 

@@ -482,6 +482,21 @@ def test_benchmark_in_two_worker_processes_writes_the_same_files(tmp_path):
         assert (tmp_path / "2" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
 
 
+def test_two_workers_draw_every_figure_of_two_scenarios_in_the_same_order(tmp_path):
+    """The pool path queues each scenario's trajectory figures when its units are in
+    (drawn into a staging folder, moved into DIR at the end) and splits the bars: the
+    same files, in the same order, byte for byte, and no staging folder left."""
+    kw = {"episodes": 2, "seed": 2, "duration": 3.0}
+    here = bm.run_benchmark(["pid", "smc-bl"], ["paper", "chain5"], out=tmp_path / "1", **kw)
+    pool = bm.run_benchmark(["pid", "smc-bl"], ["paper", "chain5"], out=tmp_path / "2",
+                            workers=2, **kw)
+    assert [p.name for p in pool.files] == [p.name for p in here.files]
+    assert all(p.parent == tmp_path / "2" and p.is_file() for p in pool.files)
+    for a, b in zip(here.files, pool.files):
+        assert a.read_bytes() == b.read_bytes(), b.name
+    assert sorted(p.name for p in (tmp_path / "2").iterdir()) == sorted(p.name for p in pool.files)
+
+
 def test_robustness_grouped_and_per_policy_rows_agree():
     levels = {"loss_levels": (0.3,), "delay_levels_s": (0.5,), "availability": (),
               "schedule": False}

@@ -47,8 +47,8 @@ def test_one_pool_serves_several_batches_and_tasks_queued_from_a_result():
         assert first == [24, 120, 720]
         assert [later[i]() for i in range(3)] == [4, 10, 26]
         assert pool.map(abs, [-3, 2]) == [3, 2]
-    with pytest.raises(ValueError, match="workers"):
-        run_tasks(math.factorial, [1], "local", pool=LocalPool(1))
+    with LocalPool(1) as idle, pytest.raises(ValueError, match="workers"):
+        run_tasks(math.factorial, [1], "local", pool=idle)
 
 
 def _note_at_exit(path: str) -> int:
@@ -61,8 +61,9 @@ def _note_at_exit(path: str) -> int:
 
 
 def test_pool_workers_run_their_atexit_handlers_before_the_quick_exit(tmp_path):
-    """A worker ends with ``os._exit`` (no interpreter teardown); its atexit handlers run
-    first, and the pool closes without waiting on it."""
+    """A worker ends with ``os._exit`` (no interpreter teardown, ``_end_worker``): its
+    atexit handlers must still run first (the quick exit itself is timed in
+    benchmarks/RESULTS.md, not here)."""
     paths = [str(tmp_path / f"w{i}") for i in range(2)]
     with LocalPool(2) as pool:
         pids = pool.map(_note_at_exit, paths)
@@ -75,7 +76,7 @@ def test_pool_workers_share_the_cores_among_their_torch_threads():
     slower, measured): a worker gets at most usable cores // W threads."""
     torch = pytest.importorskip("torch")
     pytest.importorskip("cloudpickle")  # the lambda below is pickled by value
-    import os
+    from auv_coord_env.distributed import _usable_cores
 
     saved = torch.get_num_threads()
     torch.set_num_threads(8)
@@ -84,7 +85,7 @@ def test_pool_workers_share_the_cores_among_their_torch_threads():
             got = pool.map(lambda _: __import__("torch").get_num_threads(), [0, 1])
     finally:
         torch.set_num_threads(saved)
-    assert got == [max(1, min(8, len(os.sched_getaffinity(0)) // 2))] * 2
+    assert got == [max(1, min(8, _usable_cores() // 2))] * 2
 
 
 @pytest.mark.parametrize("shape", [(4,), (4, 3), (4, 3, 2), (4, 0)])

@@ -55,7 +55,9 @@ import csv
 import dataclasses
 import json
 import math
+import os
 import re
+import shutil
 import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -830,7 +832,11 @@ def run_benchmark(
     # worker processes: one pool for the units and then the figures, and a scenario's
     # trajectory figures are queued as soon as its last unit is in (they fill the
     # workers' idle tail while the last units fly)
-    pool = LocalPool(min(workers, len(units))) if ray is None and workers > 1 else None
+    tasks = len(units) + (2 * len(scs) + _BAR_TASKS if out is not None else 0)
+    pool = LocalPool(min(workers, tasks)) if ray is None and workers > 1 else None
+    # the early figures go to a staging folder until the run has succeeded: a run that
+    # fails leaves DIR as it was (no new figures beside an older results.csv)
+    stage = Path(out) / _STAGE if out is not None else None
     left = {sc.name: sum(u.scenario.name == sc.name for u in units) for sc in scs}
     figures: dict[str, Callable[[], list[Path]]] = {}
 
@@ -848,12 +854,13 @@ def run_benchmark(
                          f"{ok}/{episodes}")
         left[sc.name] -= 1
         if pool is not None and out is not None and not left[sc.name]:
-            Path(out).mkdir(parents=True, exist_ok=True)
+            assert stage is not None
+            stage.mkdir(parents=True, exist_ok=True)
             one = _scenario_view(sc.name, names, band, {
                 (sc.name, p): o[1] for (s, p), o in outcomes.items()
                 if s == sc.name and not isinstance(o, str)})
             for kind in ("depths", "overlays"):
-                figures[f"{kind}:{sc.name}"] = pool.submit(_draw_figures, (kind, one, Path(out)))
+                figures[f"{kind}:{sc.name}"] = pool.submit(_draw_figures, (kind, one, stage))
 
     try:
         run_tasks(fly_benchmark_unit, units, ray, workers=workers, on_result=collect,
@@ -883,6 +890,8 @@ def run_benchmark(
     except BaseException:
         if pool is not None:
             pool.close(cancel=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
         raise
     if pool is not None:
         pool.close()
@@ -1068,6 +1077,9 @@ def _draw_figures(task: tuple[str, BenchmarkResult, Path]) -> list[Path]:
     return draw(result, out)
 
 
+#: Where :func:`run_benchmark` has a scenario's figures drawn before the run has ended.
+_STAGE = ".drawing"
+
 #: The bar charts in this many tasks when there are worker processes (13 charts,
 #: ~0.6 s each: in one task they are the last worker's long tail).
 _BAR_TASKS = 3
@@ -1079,7 +1091,8 @@ def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1,
     """Write results.csv, summary.md, summary.json and the figures into ``out``; the
     figures in ``workers`` processes, or in ``pool`` (the same PNGs).  ``drawing``:
     figure tasks already queued in ``pool``, ``"depths:<scenario>"`` /
-    ``"overlays:<scenario>"`` -> the wait for their paths; the others are queued here."""
+    ``"overlays:<scenario>"`` -> the wait for their paths (files drawn into
+    ``out/.drawing`` are moved into ``out``); the others are queued here."""
     out.mkdir(parents=True, exist_ok=True)
     files = [write_results(result.rows, out / "results.csv")]
     md = out / "summary.md"
@@ -1109,13 +1122,18 @@ def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1,
                 for i in range(_BAR_TASKS)]
         for kind in ("depths", "overlays"):
             for sc in result.settings["scenarios"]:
-                files += queued[f"{kind}:{sc}"]()
+                for path in queued[f"{kind}:{sc}"]():
+                    if path.parent != out:  # drawn early, into the staging folder
+                        os.replace(path, out / path.name)
+                        path = out / path.name
+                    files.append(path)
         by_name = {p.name: p for wait in bars for p in wait()}
         files += [by_name[f"bar_{m.column}.png"] for m in METRICS
                   if f"bar_{m.column}.png" in by_name]
     finally:
         if own is not pool:
             own.close()
+        shutil.rmtree(out / _STAGE, ignore_errors=True)
     return files
 
 
