@@ -497,6 +497,19 @@ def test_two_workers_draw_every_figure_of_two_scenarios_in_the_same_order(tmp_pa
     assert sorted(p.name for p in (tmp_path / "2").iterdir()) == sorted(p.name for p in pool.files)
 
 
+def test_a_run_that_fails_amid_its_pool_raises_and_writes_nothing(tmp_path):
+    """A failure while the pool still has work (here: the staging folder is blocked by a
+    file when the first scenario's figures are queued) cancels the queued tasks, raises
+    here without hanging, and leaves no results or figures in DIR."""
+    out = tmp_path / "b"
+    out.mkdir()
+    (out / ".drawing").write_text("in the way")
+    with pytest.raises(FileExistsError):
+        bm.run_benchmark(["pid"], ["paper", "chain5"], episodes=1, duration=2.0, out=out,
+                         workers=2)
+    assert sorted(p.name for p in out.iterdir()) == [".drawing"]
+
+
 def test_robustness_grouped_and_per_policy_rows_agree():
     levels = {"loss_levels": (0.3,), "delay_levels_s": (0.5,), "availability": (),
               "schedule": False}
