@@ -856,11 +856,9 @@ def run_benchmark(
         if pool is not None and out is not None and not left[sc.name]:
             assert stage is not None
             stage.mkdir(parents=True, exist_ok=True)
-            one = _scenario_view(sc.name, names, band, {
+            figures.update(_queue_trajectory_figures(pool, sc.name, names, band, {
                 (sc.name, p): o[1] for (s, p), o in outcomes.items()
-                if s == sc.name and not isinstance(o, str)})
-            for kind in ("depths", "overlays"):
-                figures[f"{kind}:{sc.name}"] = pool.submit(_draw_figures, (kind, one, stage))
+                if s == sc.name and not isinstance(o, str)}, stage))
 
     try:
         run_tasks(fly_benchmark_unit, units, ray, workers=workers, on_result=collect,
@@ -898,12 +896,17 @@ def run_benchmark(
     return result
 
 
-def _scenario_view(scenario: str, policies: Sequence[str], band: float,
-                   logs: dict[tuple[str, str], list[Episode]]) -> BenchmarkResult:
-    """What the trajectory figures of one scenario read (:func:`plot_depths`,
-    :func:`plot_overlays`): its logs and the settings they use, nothing else pickled."""
-    return BenchmarkResult([], {}, [], logs, {"scenarios": [scenario],
-                                              "policies": list(policies), "band_m": band})
+def _queue_trajectory_figures(pool: LocalPool, scenario: str, policies: Sequence[str],
+                              band: float, logs: dict[tuple[str, str], list[Episode]],
+                              out: Path) -> dict[str, Callable[[], list[Path]]]:
+    """Queue one scenario's depth and overlay figures in ``pool``, drawn into ``out``:
+    ``{"depths:<scenario>": wait, "overlays:<scenario>": wait}``.  The task carries what
+    :func:`plot_depths` and :func:`plot_overlays` read (the scenario's logs, its name,
+    the policies, the band), nothing else pickled."""
+    one = BenchmarkResult([], {}, [], logs, {"scenarios": [scenario],
+                                             "policies": list(policies), "band_m": band})
+    return {f"{kind}:{scenario}": pool.submit(_draw_figures, (kind, one, out))
+            for kind in ("depths", "overlays")}
 
 
 def summarize(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95
@@ -1111,13 +1114,11 @@ def write_outputs(result: BenchmarkResult, out: Path, workers: int = 1,
     own = pool if pool is not None else LocalPool(min(workers, 3))
     try:
         queued = dict(drawing or {})
-        band = result.settings["band_m"]
-        for kind in ("depths", "overlays"):
-            for sc in result.settings["scenarios"]:
-                if f"{kind}:{sc}" not in queued:
-                    one = _scenario_view(sc, result.settings["policies"], band, {
-                        k: v for k, v in result.logs.items() if k[0] == sc})
-                    queued[f"{kind}:{sc}"] = own.submit(_draw_figures, (kind, one, out))
+        for sc in result.settings["scenarios"]:
+            if f"depths:{sc}" not in queued:
+                queued.update(_queue_trajectory_figures(
+                    own, sc, result.settings["policies"], result.settings["band_m"],
+                    {k: v for k, v in result.logs.items() if k[0] == sc}, out))
         bars = [own.submit(_draw_figures, (f"bars:{i}:{_BAR_TASKS}", light, out))
                 for i in range(_BAR_TASKS)]
         for kind in ("depths", "overlays"):
