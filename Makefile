@@ -86,7 +86,7 @@ $(VENV_PINNED)/.installed: pyproject.toml
 # The RLlib/Ray tests and the env tests on the gymnasium that Ray pins (second venv).
 test-distributed-pinned: $(VENV_PINNED)/.installed
 	$(VENV_PINNED)/bin/python -c "import gymnasium, ray; print('gymnasium', gymnasium.__version__, 'ray', ray.__version__)"
-	$(VENV_PINNED)/bin/python -m pytest -q tests/test_rllib.py tests/test_distributed.py \
+	$(VENV_PINNED)/bin/python -m pytest -q tests/test_rllib.py tests/test_rllib_sampler.py tests/test_distributed.py \
 	  tests/test_pettingzoo_env.py tests/test_gym_envs.py
 
 # Policies of a run: $(1) plus ppo:M for each M of $(PPO_MODELS) whose model exists, when

@@ -14,8 +14,11 @@ change hits both sides of a pair):
   - ``generic xB``: the same runner with ``num_envs_per_env_runner = B``: RLlib's
     ``SyncVectorMultiAgentEnv`` steps B PettingZoo envs one after the other (the best
     the generic route can do);
-  - ``native xB``: :class:`FleetEnvRunner`: B worlds in one ``FleetCore``, one compiled
-    step per env step of all B worlds.
+  - ``native loop xB``: :class:`FleetEnvRunner` with ``array_sampling = False``: B worlds
+    in one ``FleetCore``, one compiled step per env step of all B worlds, RLlib's own
+    sampling loop around it (connectors and ``add_env_step`` per agent and step);
+  - ``native xB``: :class:`FleetEnvRunner` as shipped: the same worlds, sampled on arrays
+    (one forward pass per step, the episodes built at the end of ``sample()``).
 
 * ``env``     the envs alone (no RLlib): agent-steps/s of B ``ParallelPettingZooEnv``
   stepped in a loop vs one ``FleetVectorMultiAgentEnv`` of B worlds, with the per-agent
@@ -102,9 +105,12 @@ def _runner(kind: str, worlds: int) -> Any:
     from auv_coord_env.rl.rllib.env import FleetEnvRunner
 
     torch.set_num_threads(1)
-    cfg = _ppo_config("native" if kind == "native" else "generic", worlds)
-    cls = FleetEnvRunner if kind == "native" else MultiAgentEnvRunner
-    return cls(config=cfg)
+    native = kind.startswith("native")
+    cfg = _ppo_config("native" if native else "generic", worlds)
+    runner = (FleetEnvRunner if native else MultiAgentEnvRunner)(config=cfg)
+    if kind == "native loop":
+        runner.array_sampling = False
+    return runner
 
 
 def _time_sample(runner: Any, env_steps: int) -> float:
@@ -117,8 +123,9 @@ def _time_sample(runner: Any, env_steps: int) -> float:
 
 
 def section_runner(worlds: int, repeats: int, budget: int) -> dict[str, Any]:
-    """One env runner: generic x1, generic xB, native xB (agent-steps/s)."""
+    """One env runner: generic x1, generic xB, native loop xB, native xB (agent-steps/s)."""
     kinds = {"generic x1": ("generic", 1), f"generic x{worlds}": ("generic", worlds),
+             f"native loop x{worlds}": ("native loop", worlds),
              f"native x{worlds}": ("native", worlds)}
     runners = {k: _runner(kind, b) for k, (kind, b) in kinds.items()}
     # env steps per timed sample (a world's step is one env step): ~200 vector steps of the
@@ -136,7 +143,7 @@ def section_runner(worlds: int, repeats: int, budget: int) -> dict[str, Any]:
     native = rates[f"native x{worlds}"]
     out = {k: statistics.median(v) for k, v in rates.items()}
     ratios = {k: statistics.median(n / g for n, g in zip(native, v))
-              for k, v in rates.items() if not k.startswith("native")}
+              for k, v in rates.items() if k != f"native x{worlds}"}
     return {"agent_steps_per_s": out, "native_over": ratios, "repeats": repeats,
             "env_steps_per_sample": steps, "raw": rates}
 

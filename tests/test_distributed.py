@@ -111,8 +111,11 @@ def test_two_env_runners_train_two_iterations_and_checkpoint(local_ray):
     assert trained.iterations == 2 and trained.num_env_steps == 200
     assert trained.num_agent_steps == 600  # 3 agents
     assert len(trained.env_runner_nodes) == 2
+    # both remote runners sampled on arrays (one module per class, the central critic)
+    assert trained.env_runner_sampling == ["arrays", "arrays"]
     run = yaml.safe_load((trained.out / "run.yaml").read_text())
     assert run["engine"] == "rllib" and run["iterations"] == 2 and run["seed"] == 0
+    assert run["env_runner_sampling"] == ["arrays", "arrays"]
     assert run["versions"]["ray"] == ray.__version__
     cfg = rconf.RLlibTrainConfig.from_dict(yaml.safe_load((trained.out / "config.yaml")
                                                           .read_text()))

@@ -18,7 +18,10 @@ Three pieces, from the smallest to the one that training uses:
   vector env.  No agent id is ever renamed, and no RLlib episode spans several worlds.
 * :class:`FleetEnvRunner` - RLlib's ``MultiAgentEnvRunner`` whose ``make_env`` builds the
   vector env above (``num_envs_per_env_runner`` = B worlds) instead of B copies of a
-  single-world env stepped one after the other.
+  single-world env stepped one after the other, and whose ``sample()`` works on the
+  core's arrays (:mod:`.sampler`: one forward pass and one compiled step per env step,
+  RLlib's episodes built at the end), falling back to RLlib's loop where that would not
+  give the same episodes.
 
 ``env_config`` (RLlib's ``config.environment(env_config=...)``): the keys of
 :class:`~auv_coord_env.envs.EnvConfig` (``preset`` first; unknown keys are errors) plus
@@ -49,6 +52,7 @@ from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
 from ray.rllib.env.vector.vector_multi_agent_env import VectorMultiAgentEnv
 
 from ._api import EnvConfig, FleetCore, agent_actions, check_seed
+from .sampler import ArraySampler, array_sampling_blocker
 
 __all__ = [
     "AGENT_CLASSES",
@@ -284,6 +288,40 @@ class FleetVectorMultiAgentEnv(VectorMultiAgentEnv):
                 [done.copy() if t else not_done.copy() for t in trunc_l],
                 [{} for _ in range(B)])
 
+    # -- the array interface of FleetEnvRunner's array sampling (sampler.py) ----------
+    @property
+    def global_state(self) -> bool:
+        """Whether observations carry the world's global state (``Dict(obs, state)``)."""
+        return self._w.global_state
+
+    def reset_arrays(self, seed: int | None = None
+                     ) -> tuple[np.ndarray, np.ndarray | None]:
+        """:meth:`reset` as arrays: observations (B, N, obs_dim) and, with
+        ``global_state``, the states (B, state_dim) (else None)."""
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise TypeError(f"seed: expected an int or None, got {type(seed).__name__}")
+        self._w.seed(seed)
+        snap = self.core.reset(self._w.rng)
+        self._w.pending[:] = False
+        return snap.obs, (self.core.global_state() if self.global_state else None)
+
+    def step_arrays(self, actions: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step` as arrays: ``actions`` (B, N, action_dim) -> observations
+        (B, N, obs_dim), rewards (B, N), terminated (B,), truncated (B,).  The rows of a
+        world that ended at the last step are ignored (it is reset now)."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, len(self.names), self.core.action_dim):
+            raise ValueError(f"actions: expected shape (B, N, action_dim) = ({self.num_envs}, "
+                             f"{len(self.names)}, {self.core.action_dim}), got {a.shape}")
+        if not np.isfinite(a[~self._w.pending]).all():
+            bad = np.argwhere(~np.isfinite(a).all(axis=-1) & ~self._w.pending[:, None])[0]
+            raise ValueError(f"actions: must be finite; world {bad[0]}, agent "
+                             f"{self.names[bad[1]]!r} got {a[tuple(bad)].tolist()}")
+        if self._w.pending.any():
+            a = np.where(self._w.pending[:, None, None], 0.0, a)
+        return self._w.step(a)
+
     def render(self):
         raise NotImplementedError("FleetVectorMultiAgentEnv does not render; use parallel_env")
 
@@ -313,7 +351,16 @@ class FleetEnvRunner(MultiAgentEnvRunner):
     a ``sample()`` call and logged once at its end, with the same totals: RLlib's
     runner logs them per world and agent at every step (2 + 4 N ``log_value`` calls per
     world-step, ~30 % of a 64-world runner's time in a profile).
+
+    ``sample(num_timesteps=...)`` runs on arrays (:mod:`.sampler`): one forward pass per
+    module and one compiled env step per step of all B worlds, the episode chunks built
+    at the end.  ``num_episodes``, random actions, user connectors, stateful modules and
+    per-episode callbacks take RLlib's own loop (``last_sampling`` says which ran);
+    ``array_sampling = False`` (a class or instance attribute) forces RLlib's loop.
     """
+
+    #: Sample on arrays where that reproduces RLlib's loop (False: always RLlib's loop).
+    array_sampling: bool = True
 
     def _increase_sampled_metrics(self, num_steps: int, next_obs: Mapping[str, Any],
                                   episode: Any) -> int:
@@ -326,11 +373,51 @@ class FleetEnvRunner(MultiAgentEnvRunner):
             c.modules[mid] = c.modules.get(mid, 0) + 1
         return num_steps
 
-    def _sample(self, **kwargs: Any) -> Any:
+    def _sample(self, *, num_timesteps: int | None = None, num_episodes: int | None = None,
+                explore: bool, random_actions: bool = False, force_reset: bool = False
+                ) -> Any:
+        """Array sampling (:mod:`.sampler`) where it reproduces RLlib's loop, else RLlib's
+        loop; switching from one to the other resets the worlds."""
+        blocker = (array_sampling_blocker(self, num_timesteps=num_timesteps,
+                                          random_actions=random_actions)
+                   if self.array_sampling else "array_sampling off")
+        self.__dict__["last_sampling"] = "rllib" if blocker else "arrays"
         try:
-            return super()._sample(**kwargs)
+            if blocker is None:
+                assert num_timesteps is not None
+                return self._sample_arrays(num_timesteps, explore, force_reset)
+            if self.__dict__.pop("_arrays", None) is not None:
+                force_reset = True  # RLlib's episodes do not know the array path's worlds
+            return super()._sample(num_timesteps=num_timesteps, num_episodes=num_episodes,
+                                   explore=explore, random_actions=random_actions,
+                                   force_reset=force_reset)
         finally:
             self._flush_counts()
+
+    def _sample_arrays(self, num_timesteps: int, explore: bool, force_reset: bool) -> Any:
+        sampler = self.__dict__.get("_arrays")
+        if sampler is None or force_reset or self._needs_initial_reset:
+            sampler = self.__dict__["_arrays"] = ArraySampler(self)
+            # RLlib seeds the env at the first reset only (and after num_episodes sampling)
+            sampler.reset(self._seed if self._needs_initial_reset else None)
+            self._needs_initial_reset = False
+            self._ongoing_episodes_for_metrics.clear()
+        episodes, counts = sampler.sample(num_timesteps, explore)
+        c = self.__dict__.setdefault("_counts", _Counts())
+        c.env += counts["env"]
+        c.episodes += counts["episodes"]
+        for aid, n in counts["agents"].items():
+            c.agents[aid] = c.agents.get(aid, 0) + n
+        for mid, n in counts["modules"].items():
+            c.modules[mid] = c.modules.get(mid, 0) + n
+        self._log_env_steps(metric=self._metrics_num_env_steps_sampled, num_steps=counts["env"])
+        for ep in counts["ongoing"]:
+            self._ongoing_episodes_for_metrics[ep.id_].append(ep)
+        if self.episodes_to_numpy:
+            for ep in episodes:
+                ep.to_numpy()
+        self._done_episodes_for_metrics.extend(counts["done"])
+        return episodes
 
     def _flush_counts(self) -> None:
         from ray.rllib.utils import metrics as m
@@ -366,6 +453,7 @@ class FleetEnvRunner(MultiAgentEnvRunner):
                                  num_workers=self.config.num_env_runners,
                                  remote=self.config.remote_worker_envs)
         self.env = FleetVectorMultiAgentEnv(dict(env_ctx), self.config.num_envs_per_env_runner)
+        self.__dict__.pop("_arrays", None)  # the array sampler of the old env
         self.num_envs = self.env.num_envs
         if not self.config.disable_env_checking:
             check_multiagent_environments(self.env.single_env)

@@ -35,7 +35,7 @@ import platform
 import shutil
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -56,6 +56,7 @@ __all__ = [
     "build_algorithm",
     "build_ppo_config",
     "env_runner_nodes",
+    "env_runner_sampling",
     "module_ids",
     "train_rllib",
 ]
@@ -72,7 +73,9 @@ _PACKAGES = ("numpy", "torch", "ray", "gymnasium", "pettingzoo", "auv-coord-env"
 class RLlibTrainResult:
     """What :func:`train_rllib` did: ``out``, ``checkpoint`` (the final checkpoint
     directory), ``num_env_steps``, ``num_agent_steps``, ``iterations``, ``wall_time_s``,
-    ``config``, ``env_runner_nodes`` (node id per remote env runner)."""
+    ``config``, ``env_runner_nodes`` (node id per remote env runner),
+    ``env_runner_sampling`` (how each sampling env runner sampled its last batch:
+    ``"arrays"``, FleetEnvRunner's array path, or ``"rllib"``, RLlib's loop)."""
 
     out: Path
     checkpoint: Path
@@ -82,6 +85,7 @@ class RLlibTrainResult:
     wall_time_s: float
     config: RLlibTrainConfig
     env_runner_nodes: list[str]
+    env_runner_sampling: list[str] = field(default_factory=list)
 
 
 class AgentClassMapping:
@@ -170,6 +174,15 @@ def build_ppo_config(cfg: RLlibTrainConfig, seed: int, *,
 def build_algorithm(cfg: RLlibTrainConfig, seed: int, **kwargs: Any) -> Any:
     """The RLlib ``Algorithm`` of :func:`build_ppo_config` (Ray must be initialised)."""
     return build_ppo_config(cfg, seed, **kwargs).build_algo()
+
+
+def env_runner_sampling(algo: Any) -> list[str]:
+    """``last_sampling`` of every env runner that samples (the remote ones, else the
+    local one): ``"arrays"`` or ``"rllib"`` (:class:`~.env.FleetEnvRunner`)."""
+    group = algo.env_runner_group
+    remote = group.num_remote_env_runners() > 0
+    return [str(s) for s in group.foreach_env_runner(
+        lambda runner: getattr(runner, "last_sampling", None), local_env_runner=not remote)]
 
 
 def env_runner_nodes(algo: Any) -> list[str]:
@@ -329,6 +342,7 @@ def train_rllib(
                         algorithm.save_to_path(
                             str((outp / CHECKPOINTS_DIR / f"steps_{env_steps}").resolve()))
                         next_ckpt = env_steps + every
+            sampling = env_runner_sampling(algorithm)
             checkpoint = (outp / CHECKPOINT_DIR).resolve()
             algorithm.save_to_path(str(checkpoint))
             wall = time.perf_counter() - t0
@@ -342,13 +356,15 @@ def train_rllib(
         "wall_time_s": round(wall, 3), "started_utc": started.isoformat(timespec="seconds"),
         "address": address or "local", "num_env_runners": cfg.num_env_runners,
         "worlds_per_env_runner": cfg.n_envs, "env_runner_nodes": nodes,
-        "cpu_count": os.cpu_count(), "versions": package_versions(),
+        "env_runner_sampling": sampling, "cpu_count": os.cpu_count(),
+        "versions": package_versions(),
         "command": list(command) if command is not None else None,
     }
     _write_yaml(outp / RUN_FILE, run)
     return RLlibTrainResult(out=outp, checkpoint=checkpoint, num_env_steps=env_steps,
                             num_agent_steps=agent_steps, iterations=iterations,
-                            wall_time_s=round(wall, 3), config=cfg, env_runner_nodes=nodes)
+                            wall_time_s=round(wall, 3), config=cfg, env_runner_nodes=nodes,
+                            env_runner_sampling=sampling)
 
 
 def _tb_writer(out: Path) -> Any:
