@@ -23,6 +23,10 @@ change hits both sides of a pair):
 * ``env``     the envs alone (no RLlib): agent-steps/s of B ``ParallelPettingZooEnv``
   stepped in a loop vs one ``FleetVectorMultiAgentEnv`` of B worlds, with the per-agent
   dicts RLlib consumes - where the runner's time goes.
+* ``train``   PPO (configs/rllib_ppo.yaml, one local env runner of B worlds, 20 s
+  episodes) from the same seed with the runner's array sampling and with RLlib's loop,
+  their iterations interleaved: wall time per iteration and the episode return mean
+  (a check that the array path's episodes train as RLlib's do, and what it saves).
 * ``scaling`` total agent-steps/s of 1 and 2 remote native env runners (Ray actors on a
   local Ray of 2 CPUs, sampling concurrently; the driver waits), B worlds each, with
   each runner's CPU time over wall time during its sample (1: it had a core to itself).
@@ -234,13 +238,73 @@ def section_scaling(worlds: int, repeats: int, env_steps: int) -> dict[str, Any]
     return out
 
 
+def section_train(worlds: int, iterations: int, seeds: list[int]) -> dict[str, Any]:
+    """PPO with array sampling vs RLlib's loop, per seed, iterations interleaved.  The
+    untrained policy ends most 20 s episodes early (surface or depth limits), so the
+    episode length, not the return (a longer episode sums more cost), shows learning."""
+    from auv_coord_env.distributed import ray_session
+    from auv_coord_env.rl.rllib import config as rconf
+    from auv_coord_env.rl.rllib.training import build_algorithm
+
+    cfg = rconf.resolve_rllib_config(
+        "ppo", "auv_coord_v0", timesteps=iterations * worlds * 128, n_envs=worlds,
+        num_env_runners=0, env_kwargs={**ENV, "episode_duration": 20.0},
+        hyperparams={"rollout_fragment_length": 128,
+                     "train_batch_size_per_learner": worlds * 128,
+                     "minibatch_size": worlds * 64})
+    full = round(20.0 / 0.05)
+    out: dict[str, Any] = {"env_steps_per_iteration": worlds * 128, "iterations": iterations,
+                           "episode_steps": full, "seeds": {}}
+    with ray_session("local", num_cpus=1):
+        for seed in seeds:
+            algos = {"arrays": build_algorithm(cfg, seed=seed),
+                     "rllib loop": build_algorithm(cfg, seed=seed)}
+            algos["rllib loop"].env_runner_group.foreach_env_runner(
+                lambda r: setattr(r, "array_sampling", False), local_env_runner=True)
+            curves: dict[str, dict[str, list]] = {
+                name: {"wall_s": [], "episode_return_mean": [], "episode_len_mean": [],
+                       "episodes": [], "sampling": []} for name in algos}
+            for it in range(iterations):
+                for name in (list(algos) if it % 2 == 0 else list(algos)[::-1]):
+                    t0 = time.perf_counter()
+                    res = algos[name].train()
+                    c = curves[name]
+                    c["wall_s"].append(time.perf_counter() - t0)
+                    runners = res.get("env_runners", {})
+                    for key in ("episode_return_mean", "episode_len_mean"):
+                        c[key].append(float(runners.get(key, float("nan"))))
+                    c["episodes"].append(int(runners.get("num_episodes", 0)))
+                    c["sampling"].append(algos[name].env_runner_group.foreach_env_runner(
+                        lambda r: r.last_sampling, local_env_runner=True)[0])
+            for a in algos.values():
+                a.stop()
+            summary = {}
+            for name, c in curves.items():
+                lens = c["episode_len_mean"]
+                first = next((i + 1 for i, v in enumerate(lens) if v >= full), None)
+                summary[name] = {
+                    "median_iteration_wall_s": statistics.median(c["wall_s"][1:]),
+                    "first_iteration_at_full_length": first,
+                    "mean_len_last_20": statistics.fmean(lens[-20:]),
+                    "mean_len_first_10": statistics.fmean(lens[:10])}
+            out["seeds"][str(seed)] = {"curves": curves, "summary": summary}
+    walls = {name: statistics.median(v["summary"][name]["median_iteration_wall_s"]
+                                     for v in out["seeds"].values())
+             for name in ("arrays", "rllib loop")}
+    out["median_iteration_wall_s"] = walls
+    out["iteration_speedup"] = walls["rllib loop"] / walls["arrays"]
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--worlds", type=int, default=64, help="B worlds per env runner (64)")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--quick", action="store_true", help="2 repeats, short samples")
     p.add_argument("--sections", nargs="+", default=["runner", "env", "scaling"],
-                   choices=["runner", "env", "scaling"])
+                   choices=["runner", "env", "scaling", "train"])
+    p.add_argument("--iterations", type=int, default=80, help="PPO iterations of 'train'")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds of 'train'")
     p.add_argument("--out", default=str(HERE / "rllib_results.json"))
     args = p.parse_args(argv)
     repeats = 2 if args.quick else args.repeats
@@ -263,6 +327,11 @@ def main(argv: list[str] | None = None) -> int:
     if "env" in args.sections:
         result["env"] = section_env(args.worlds, repeats, budget // args.worlds * 4 or 20)
         print(json.dumps(result["env"], indent=1), flush=True)
+    if "train" in args.sections:
+        result["train"] = section_train(16, args.iterations, args.seeds)
+        tr = result["train"]
+        print(json.dumps({seed: v["summary"] for seed, v in tr["seeds"].items()}, indent=1),
+              tr["median_iteration_wall_s"], flush=True)
     if "scaling" in args.sections:
         result["scaling"] = section_scaling(args.worlds, repeats, budget)
         print(json.dumps({k: v if not isinstance(v, dict) else v["agent_steps_per_s"]

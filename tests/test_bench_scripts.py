@@ -8,6 +8,7 @@ follow the measured numbers.
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import json
 import re
 import sys
@@ -106,6 +107,27 @@ def test_pid_tv_pareto_no_pid_gain_set_is_both_as_smooth_and_as_fast_as_asmc_bl(
     iae_ref, tv_ref = float(ref[0][3]), float(ref[0][4])
     assert float(pid[0][3]) < iae_ref  # the tuned defaults (first row)
     assert not [r for r in pid if float(r[3]) <= iae_ref and float(r[4]) <= tv_ref]
+
+
+def test_pid_tv_pareto_asmc_trades_tv_for_speed_along_lambda_z(capsys):
+    """``--asmc``: ASMC-bl's own depth gain buys speed with rudder TV, monotonically
+    (docs/training.md: ASMC-bl's point is on its own front, so a policy meeting both
+    goals must beat the ASMC family itself there)."""
+    _load("pid_tv_pareto").asmc_front()
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in capsys.readouterr().out.splitlines()
+            if line.startswith("| ") and not line.startswith("| lambda_z")]
+    scaled, saturated = rows[:7], rows[7:]
+    assert len(saturated) == 5 and all("," in r[0] for r in saturated)
+    assert sum("(ASMC-bl)" in r[0] for r in scaled) == 1
+    iae, tv = [float(r[1]) for r in scaled], [float(r[2]) for r in scaled]
+    # lambda_z ascending: IAE falls (to its floor) while TV rises
+    assert all(b <= a + 1 for a, b in itertools.pairwise(iae)) and iae[-1] < iae[2] < iae[0]
+    assert all(b > a for a, b in itertools.pairwise(tv))
+    # docs/training.md's reading: no variant of either table is at or below ASMC-bl on both
+    ref_iae, ref_tv = iae[2], tv[2]
+    assert not [r for r in rows if "(ASMC-bl)" not in r[0]
+                and float(r[1]) <= ref_iae and float(r[2]) <= ref_tv]
 
 
 def _pareto_rows(out):

@@ -185,7 +185,7 @@ def test_explored_actions_follow_the_module_and_replay_through_the_env():
             np.testing.assert_allclose(sa.extra_model_outputs[Columns.ACTION_LOGP].data, logp,
                                        rtol=1e-5, atol=1e-5)
             seq = sa.extra_model_outputs[M.WEIGHTS_SEQ_NO].data
-            assert (np.asarray(seq) == runner._weights_seq_no).all()
+            assert (np.asarray(seq) == runner.weights_seq_no).all()
     replay = FleetVectorMultiAgentEnv(dict(runner.config.env_config), B)
     obs, _ = replay.reset_arrays(runner._seed)
     for t in range(30):
@@ -222,7 +222,7 @@ def test_what_array_sampling_does_not_reproduce_takes_rllibs_loop():
     assert all(e.env_t_started == 0 for e in again)
     runner.stop()
     cb = _runner(True)
-    cb._callbacks = [_StepCounter()]
+    cb._callbacks = [_StepCounter()]  # RLlib's runner attribute: the callbacks it calls
     cb.sample(num_timesteps=40, explore=True)
     assert cb.last_sampling == "rllib"
     cb.stop()
@@ -237,3 +237,22 @@ def test_step_arrays_checks_its_input():
     bad[1, 2, 0] = np.nan
     with pytest.raises(ValueError, match="actions: must be finite; world 1, agent 'auv_3'"):
         env.step_arrays(bad)
+
+
+def test_bench_rllib_runner_section_runs_every_route():
+    """benchmarks/bench_rllib.py's runner section, tiny: every route samples and the
+    ratios are over the shipped (array) runner."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_rllib.py"
+    spec = importlib.util.spec_from_file_location("_bench_rllib", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    res = mod.section_runner(worlds=4, repeats=1, budget=80)
+    rates = res["agent_steps_per_s"]
+    assert set(rates) == {"generic x1", "generic x4", "native loop x4", "native x4"}
+    assert all(r > 0 for r in rates.values())
+    assert set(res["native_over"]) == {"generic x1", "generic x4", "native loop x4"}

@@ -362,6 +362,23 @@ class FleetEnvRunner(MultiAgentEnvRunner):
     #: Sample on arrays where that reproduces RLlib's loop (False: always RLlib's loop).
     array_sampling: bool = True
 
+    # What the array sampler reads of RLlib's runner state (MultiAgentEnvRunner's own
+    # attributes, read here in the subclass: ray 2.x names them so).
+    @property
+    def connector_pipelines(self) -> tuple[Any, Any]:
+        """RLlib's (env-to-module, module-to-env) connector pipelines of this runner."""
+        return self._env_to_module, self._module_to_env
+
+    @property
+    def callback_objects(self) -> list[Any]:
+        """The runner's RLlib callback objects (``config.callbacks_class`` instances)."""
+        return list(self._callbacks)
+
+    @property
+    def weights_seq_no(self) -> int:
+        """The sequence number of the module weights (stored with every sampled step)."""
+        return int(self._weights_seq_no)
+
     def _increase_sampled_metrics(self, num_steps: int, next_obs: Mapping[str, Any],
                                   episode: Any) -> int:
         c = self.__dict__.setdefault("_counts", _Counts())

@@ -75,9 +75,9 @@ def array_sampling_blocker(runner: Any, *, num_timesteps: int | None,
         return "random actions"
     if runner.module is None:
         return "no module"
-    for name, pipe, allowed in (("env-to-module", runner._env_to_module, _DEFAULT_ENV_TO_MODULE),
-                                ("module-to-env", runner._module_to_env,
-                                 _DEFAULT_MODULE_TO_ENV)):
+    env_to_module, module_to_env = runner.connector_pipelines
+    for name, pipe, allowed in (("env-to-module", env_to_module, _DEFAULT_ENV_TO_MODULE),
+                                ("module-to-env", module_to_env, _DEFAULT_MODULE_TO_ENV)):
         extra = sorted({type(c).__name__ for c in pipe.connectors} - allowed)
         if extra:
             return f"user {name} connectors {extra}"
@@ -87,7 +87,7 @@ def array_sampling_blocker(runner: Any, *, num_timesteps: int | None,
     for which in _EPISODE_CALLBACKS:
         if getattr(runner.config, f"callbacks_{which}", None):
             return f"callbacks_{which}"
-        for cb in runner._callbacks:
+        for cb in runner.callback_objects:
             if getattr(type(cb), which) is not getattr(RLlibCallback, which):
                 return f"{type(cb).__name__}.{which}"
     return None
@@ -266,7 +266,7 @@ class ArraySampler:
                   ) -> tuple[list[MultiAgentEpisode], dict[str, Any]]:
         """Each world's steps as RLlib episode chunks (module docstring), and the counts."""
         runner = self.runner
-        K, seq, names = len(acts), runner._weights_seq_no, self.names
+        K, seq, names = len(acts), runner.weights_seq_no, self.names
         done = np.array(terms) | np.array(truncs)  # (K, B)
         finished: list[tuple[int, int, MultiAgentEpisode]] = []
         ongoing: list[MultiAgentEpisode] = []
@@ -314,7 +314,9 @@ class ArraySampler:
                     agent_t_started=dict.fromkeys(names, w.env_t) if lb else None,
                     len_lookback_buffer=lb,
                     agent_to_module_mapping_fn=runner.config.policy_mapping_fn, **kw)
-                # the chunk's wall-clock span (RLlib's episode duration metric)
+                # the chunk's wall-clock span for RLlib's episode duration metric: RLlib's
+                # private fields (its runner sets them per step; the constructor has no
+                # argument for them)
                 ep._start_time, ep._last_step_time = times[k], times[e + 1]
                 steps = e - k + 1
                 env_steps += steps
