@@ -253,8 +253,8 @@ def section_train(worlds: int, iterations: int, seeds: list[int]) -> dict[str, A
                      "train_batch_size_per_learner": worlds * 128,
                      "minibatch_size": worlds * 64})
     full = round(20.0 / 0.05)
-    out: dict[str, Any] = {"env_steps_per_iteration": worlds * 128, "iterations": iterations,
-                           "episode_steps": full, "seeds": {}}
+    out: dict[str, Any] = {"worlds": worlds, "env_steps_per_iteration": worlds * 128,
+                           "iterations": iterations, "episode_steps": full, "seeds": {}}
     with ray_session("local", num_cpus=1):
         for seed in seeds:
             algos = {"arrays": build_algorithm(cfg, seed=seed),
@@ -298,7 +298,8 @@ def section_train(worlds: int, iterations: int, seeds: list[int]) -> dict[str, A
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--worlds", type=int, default=64, help="B worlds per env runner (64)")
+    p.add_argument("--worlds", type=int, default=64,
+                   help="B worlds per env runner (64; the train section uses 16)")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--quick", action="store_true", help="2 repeats, short samples")
     p.add_argument("--sections", nargs="+", default=["runner", "env", "scaling"],

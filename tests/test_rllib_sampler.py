@@ -214,6 +214,13 @@ def test_what_array_sampling_does_not_reproduce_takes_rllibs_loop():
     assert runner.last_sampling == "rllib"
     runner.sample(num_timesteps=40, random_actions=True)
     assert runner.last_sampling == "rllib"
+    runner.config._is_frozen = False  # (a setting the array path does not reproduce)
+    runner.config.episode_lookback_horizon = 3
+    # (fresh episodes: RLlib's own cut() with a 3-step lookback fails over random-action
+    # steps, which carry no distribution inputs)
+    runner.sample(num_timesteps=40, explore=True, force_reset=True)
+    assert runner.last_sampling == "rllib"
+    runner.config.episode_lookback_horizon = 1
     again = runner.sample(num_timesteps=40, explore=True)
     assert runner.last_sampling == "arrays"
     for e in again:
@@ -226,6 +233,87 @@ def test_what_array_sampling_does_not_reproduce_takes_rllibs_loop():
     cb.sample(num_timesteps=40, explore=True)
     assert cb.last_sampling == "rllib"
     cb.stop()
+
+
+class _AlternatingModules:
+    """A policy_mapping_fn that depends on the episode: every agent of an episode maps to
+    one module, the two modules taking turns episode by episode (as self-play leagues
+    map by episode)."""
+
+    def __init__(self, modules, n_agents):
+        self.modules, self.n, self.calls = modules, n_agents, 0
+
+    def __call__(self, agent_id, episode=None, **kwargs):
+        mid = self.modules[(self.calls // self.n) % 2]
+        self.calls += 1
+        return mid
+
+
+def test_a_reset_world_acts_with_its_new_episodes_modules():
+    """With an episode-dependent mapping, every stored step's distribution inputs are the
+    forward pass of the module its chunk records, also right after an autoreset."""
+    cfg = rconf.resolve_rllib_config(
+        "ppo", "auv_coord_v0", timesteps=100, n_envs=B, num_env_runners=0, env_kwargs=ENV,
+        hyperparams={"rollout_fragment_length": 25, "train_batch_size_per_learner": 100,
+                     "policies": "by_class"})
+    algo_cfg = build_ppo_config(cfg, seed=0).multi_agent(
+        policy_mapping_fn=_AlternatingModules(["leader_aware", "follower"], 3))
+    runner = FleetEnvRunner(config=algo_cfg)
+    _bias(runner, -1.0)  # episodes end within the calls (surface breaches)
+    modules_seen, resets = set(), 0
+    for n in (100, 160, 60):
+        for ep in runner.sample(num_timesteps=n, explore=False):
+            assert runner.last_sampling == "arrays"
+            resets += ep.env_t_started == 0
+            for sa in ep.agent_episodes.values():
+                modules_seen.add(sa.module_id)
+                obs = torch.from_numpy(np.asarray(sa.observations.data[:-1])).float()
+                with torch.no_grad():
+                    want = runner.module[sa.module_id].forward_inference(
+                        {Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS].numpy()
+                np.testing.assert_allclose(
+                    sa.extra_model_outputs[Columns.ACTION_DIST_INPUTS].data, want,
+                    rtol=1e-5, atol=1e-6, err_msg=f"{ep.id_} {sa.agent_id} {sa.module_id}")
+    assert modules_seen == {"leader_aware", "follower"} and resets > B
+    runner.stop()
+
+
+@pytest.mark.parametrize("restart", [False, True])
+def test_a_failed_env_step_is_handled_as_rllib_handles_it(restart):
+    """A failing env step: RuntimeError (and fresh episodes at the next call) without
+    restart_failed_sub_environments; with it, the env is recreated and the call returns
+    its steps from fresh episodes.  Either way the failure is counted."""
+    runner = _runner(True, env={"episode_duration": 100.0, "initial_depth_range": [5, 15]})
+    if restart:
+        runner.config._is_frozen = False  # (the runner keeps the config it was given)
+        runner.config.restart_failed_sub_environments = True
+    runner.sample(num_timesteps=40, explore=True)
+    calls = {"n": 0}
+    real = runner.env.step_arrays
+
+    def flaky(actions):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise ValueError("a sensor died")
+        return real(actions)
+
+    runner.env.step_arrays = flaky
+    if not restart:
+        with pytest.raises(RuntimeError, match="a sensor died"):
+            runner.sample(num_timesteps=40, explore=True)
+    else:
+        eps = runner.sample(num_timesteps=40, explore=True)
+        assert sum(len(e) for e in eps) == 40 and runner.env.step_arrays is not flaky
+        assert all(e.env_t_started == 0 for e in eps)  # recreated: fresh episodes
+    after = runner.sample(num_timesteps=40, explore=True)
+    assert runner.last_sampling == "arrays"
+    assert all(len(e) == 10 for e in after)
+    if not restart:  # the failed call's worlds were dropped: fresh episodes
+        assert all(e.env_t_started == 0 for e in after)
+    metrics = runner.get_metrics()
+    assert float(getattr(metrics["num_env_step_failures"], "peek",
+                         lambda: metrics["num_env_step_failures"])()) == 1
+    runner.stop()
 
 
 def test_step_arrays_checks_its_input():

@@ -41,6 +41,7 @@ diagnostics).  Every random draw of a vector env comes from its one generator, s
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from typing import Any
 
@@ -64,6 +65,8 @@ __all__ = [
     "agent_names",
     "split_env_config",
 ]
+
+_log = logging.getLogger(__name__)
 
 #: Keys of ``env_config`` beyond those of EnvConfig.
 ENV_CONFIG_KEYS: tuple[str, ...] = ("global_state",)
@@ -329,6 +332,10 @@ class FleetVectorMultiAgentEnv(VectorMultiAgentEnv):
         self.single_env.close()
 
 
+class _EnvStepFailed(Exception):
+    """An env step of the array path failed (the original error is ``__cause__``)."""
+
+
 class _Counts:
     """Sampled-step counters of one ``sample()`` call (:class:`FleetEnvRunner`)."""
 
@@ -411,6 +418,32 @@ class FleetEnvRunner(MultiAgentEnvRunner):
         finally:
             self._flush_counts()
 
+    # -- the array path's env calls, timed and failure-handled as RLlib's _try_env_* -------
+    def array_env_reset(self, seed: int | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """``env.reset_arrays(seed)`` under RLlib's env reset timer."""
+        from ray.rllib.utils.metrics import ENV_RESET_TIMER
+
+        assert isinstance(self.env, FleetVectorMultiAgentEnv)
+        with self.metrics.log_time(ENV_RESET_TIMER):
+            return self.env.reset_arrays(seed)
+
+    def array_env_step(self, actions: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``env.step_arrays(actions)`` under RLlib's env step timer and step counter; a
+        failure is counted (``num_env_step_failures``) and raised as :class:`_EnvStepFailed`."""
+        from ray.rllib.env.env_runner import NUM_ENV_STEP_FAILURES_LIFETIME
+        from ray.rllib.utils.metrics import ENV_STEP_TIMER
+
+        assert isinstance(self.env, FleetVectorMultiAgentEnv)
+        try:
+            with self.metrics.log_time(ENV_STEP_TIMER):
+                res = self.env.step_arrays(actions)
+        except Exception as e:
+            self.metrics.log_value(NUM_ENV_STEP_FAILURES_LIFETIME, 1, reduce="lifetime_sum")
+            raise _EnvStepFailed from e
+        self._log_env_steps(metric=self._metrics_num_try_env_step, num_steps=1)
+        return res
+
     def _sample_arrays(self, num_timesteps: int, explore: bool, force_reset: bool) -> Any:
         sampler = self.__dict__.get("_arrays")
         if sampler is None or force_reset or self._needs_initial_reset:
@@ -419,7 +452,21 @@ class FleetEnvRunner(MultiAgentEnvRunner):
             sampler.reset(self._seed if self._needs_initial_reset else None)
             self._needs_initial_reset = False
             self._ongoing_episodes_for_metrics.clear()
-        episodes, counts = sampler.sample(num_timesteps, explore)
+        try:
+            episodes, counts = sampler.sample(num_timesteps, explore)
+        except _EnvStepFailed as failed:
+            # as RLlib's _try_env_step: recreate the env and sample again from fresh
+            # episodes, or give up with a RuntimeError; the failed sample's steps are dropped
+            self.__dict__.pop("_arrays", None)
+            cause = failed.__cause__
+            if not self.config.restart_failed_sub_environments:
+                _log.exception("FleetEnvRunner: environment step failed and "
+                               "'config.restart_failed_sub_environments' is False: %s", cause)
+                raise RuntimeError(f"environment step failed: {cause!r}") from cause
+            _log.exception("FleetEnvRunner: environment step failed; recreating the env and "
+                           "resetting its worlds: %s", cause)
+            self.make_env()
+            return self._sample_arrays(num_timesteps, explore, force_reset=True)
         c = self.__dict__.setdefault("_counts", _Counts())
         c.env += counts["env"]
         c.episodes += counts["episodes"]
@@ -427,7 +474,9 @@ class FleetEnvRunner(MultiAgentEnvRunner):
             c.agents[aid] = c.agents.get(aid, 0) + n
         for mid, n in counts["modules"].items():
             c.modules[mid] = c.modules.get(mid, 0) + n
-        self._log_env_steps(metric=self._metrics_num_env_steps_sampled, num_steps=counts["env"])
+        if counts["env"]:
+            self._log_env_steps(metric=self._metrics_num_env_steps_sampled,
+                                num_steps=counts["env"])
         for ep in counts["ongoing"]:
             self._ongoing_episodes_for_metrics[ep.id_].append(ep)
         if self.episodes_to_numpy:

@@ -18,19 +18,28 @@ becomes RLlib episode chunks through RLlib's own public constructor
 ``MultiAgentEpisode(observations=..., actions=..., rewards=..., extra_model_outputs=...,
 len_lookback_buffer=..., env_t_started=..., agent_t_started=..., agent_episode_ids=...)``,
 with what ``MultiAgentEnvRunner`` would have put there: the same episode ids across
-chunks, a lookback of one step (``episode_lookback_horizon``) in a continuing chunk, every
+chunks, a lookback of one step (``episode_lookback_horizon`` = 1, RLlib's default) in a
+continuing chunk, the modules of a world's new episode from the step that reset it, every
 column the module returned plus the sampled actions' log-likelihoods and the weights'
 sequence number as ``extra_model_outputs``, done chunks first (in the order they ended),
 then the ongoing ones (world order), and the chunks filed for RLlib's episode metrics.
 So the learner's connectors (GAE, the value targets) get the episodes they would get
 from RLlib's runner (tests/test_rllib_sampler.py compares the two field by field).
 
-What is not reproduced, so :meth:`FleetEnvRunner._sample` falls back to RLlib's loop:
-``num_episodes`` sampling, random actions, user connectors in either pipeline (the
-pieces are not RLlib's defaults), stateful modules, and per-episode callbacks
-(``on_episode_created/start/step/end``, as callables or methods of a callbacks class):
-those need the episode object at every step.  The per-step timers of the connectors and
-of the module's forward pass are not logged on the array path.  The order of the rows
+What is not reproduced, so :meth:`FleetEnvRunner._sample` falls back to RLlib's loop
+(:func:`array_sampling_blocker`): ``num_episodes`` sampling, random actions, user
+connectors in either pipeline (pieces that are not RLlib's defaults, or the defaults
+switched off), stateful modules, per-episode callbacks (``on_episode_created/start/step/
+end``, as callables or methods of a callbacks class: they need the episode object at
+every step), an ``episode_lookback_horizon`` other than 1, and GPU env runners (the
+batches are built on the CPU).  A failed env step is handled as RLlib's
+``_try_env_step`` handles it (``num_env_step_failures`` logged; with
+``restart_failed_sub_environments`` the env is recreated and the sample taken again
+from fresh episodes, else ``RuntimeError``), but the failed sample's steps are dropped
+whole, where RLlib's loop keeps the episodes that had ended before the failure.  Not
+logged on the array path: the per-step timers of the connectors and of the module's
+forward pass and the connectors' episode-length counters; the env step and reset timers
+are.  The order of the rows
 in a module's batch is world-major, agents in id order; RLlib's loop orders a world's
 agents by a set's iteration order, so the two paths draw the same actions only in
 distribution, not bit for bit.
@@ -75,6 +84,14 @@ def array_sampling_blocker(runner: Any, *, num_timesteps: int | None,
         return "random actions"
     if runner.module is None:
         return "no module"
+    cfg = runner.config
+    if cfg.episode_lookback_horizon != 1:  # the chunks carry a one-step lookback
+        return f"episode_lookback_horizon {cfg.episode_lookback_horizon} (not 1)"
+    if (cfg.num_gpus_per_env_runner or 0) > 0:  # the batches are built on the CPU
+        return "num_gpus_per_env_runner > 0"
+    if not (cfg.add_default_connectors_to_env_to_module_pipeline
+            and cfg.add_default_connectors_to_module_to_env_pipeline):
+        return "RLlib's default connector pieces switched off"
     env_to_module, module_to_env = runner.connector_pipelines
     for name, pipe, allowed in (("env-to-module", env_to_module, _DEFAULT_ENV_TO_MODULE),
                                 ("module-to-env", module_to_env, _DEFAULT_MODULE_TO_ENV)):
@@ -133,7 +150,8 @@ class ArraySampler:
     # -- episodes ---------------------------------------------------------------------
     def _new_world(self, b: int) -> _World:
         """A new episode for world b: its id and modules from an RLlib episode made as
-        ``MultiAgentEnvRunner._new_episode`` makes it (the mapping fn sees an episode)."""
+        ``MultiAgentEnvRunner._new_episode`` makes it (the mapping fn sees an episode);
+        world b's rows act with these modules from now on."""
         # (RLlib types the per-agent space dicts that its own runner passes as one Space)
         spaces: dict[str, Any] = {"observation_space": self.obs_spaces,
                                   "action_space": self.act_spaces}
@@ -149,14 +167,15 @@ class ArraySampler:
 
     def reset(self, seed: int | None) -> None:
         """Reset all B worlds (``seed`` seeds the env's one generator) and start episodes."""
-        self.obs, self.state = self.env.reset_arrays(seed)
+        self.obs, self.state = self.runner.array_env_reset(seed)
         self.worlds = [self._new_world(b) for b in range(self.B)]
 
     # -- one env step -----------------------------------------------------------------
     def _act(self, acting: np.ndarray, explore: bool, t: int
-             ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Actions (B*N, act_dim) and the extra model outputs {column: (B*N, ...)} of the
-        rows of the worlds in ``acting`` (other rows zero)."""
+             ) -> tuple[np.ndarray, dict[str, dict[str, np.ndarray]]]:
+        """Actions (B*N, act_dim) and each module's extra model outputs {module: {column:
+        (B*N, ...)}} of the rows of the worlds in ``acting`` (other rows zero); a row's
+        outputs are under the module that acted for it."""
         assert self.obs is not None
         B, N = self.B, self.N
         flat_obs = self.obs.reshape(B * N, -1)
@@ -176,10 +195,13 @@ class ArraySampler:
         out = (module.forward_exploration(batch, t=t) if explore
                else module.forward_inference(batch))
         actions = np.zeros((B * N, *self.act_space.shape), dtype=np.float32)
-        extras: dict[str, np.ndarray] = {}
+        extras: dict[str, dict[str, np.ndarray]] = {}
         for mid, rows in rows_of.items():
             res = dict(out[mid])
             if Columns.ACTIONS not in res:  # RLlib's GetActions
+                if Columns.ACTION_DIST_INPUTS not in res:
+                    raise ValueError(f"module {mid!r}: its forward pass returned neither "
+                                     f"{Columns.ACTIONS!r} nor {Columns.ACTION_DIST_INPUTS!r}")
                 sub = module[mid]
                 cls = (sub.get_exploration_action_dist_cls() if explore
                        else sub.get_inference_action_dist_cls())
@@ -194,9 +216,10 @@ class ArraySampler:
                 if col == Columns.ACTIONS:
                     actions[rows] = arr
                     continue
-                if col not in extras:
-                    extras[col] = np.zeros((B * N, *arr.shape[1:]), dtype=arr.dtype)
-                extras[col][rows] = arr
+                ex = extras.setdefault(mid, {})
+                if col not in ex:
+                    ex[col] = np.zeros((B * N, *arr.shape[1:]), dtype=arr.dtype)
+                ex[col][rows] = arr
         return actions, extras
 
     def _for_env(self, actions: np.ndarray) -> np.ndarray:
@@ -220,32 +243,40 @@ class ArraySampler:
         obs_hist = [self.obs]
         state_hist = [self.state]
         acts: list[np.ndarray] = []
-        extras_hist: list[dict[str, np.ndarray]] = []
+        extras_hist: list[dict[str, dict[str, np.ndarray]]] = []
         rews: list[np.ndarray] = []
         terms: list[np.ndarray] = []
         truncs: list[np.ndarray] = []
         times = [time.perf_counter()]
+        started: dict[tuple[int, int], _World] = {}  # (world, step that reset it)
         waiting = np.array([w.waiting for w in self.worlds])
-        env_ts = 0
-        while env_ts < num_timesteps:
+        counted = env_steps = 0  # steps toward num_timesteps; env steps (RLlib's t)
+        while counted < num_timesteps:
             acting = ~waiting
-            a, ex = self._act(acting, explore, (lifetime + env_ts) * n_runners)
-            obs, rew, term, trunc = self.env.step_arrays(self._for_env(a).reshape(B, N, -1))
+            a, ex = self._act(acting, explore, (lifetime + env_steps) * n_runners)
+            obs, rew, term, trunc = self.runner.array_env_step(
+                self._for_env(a).reshape(B, N, -1))
+            # the worlds reset by this step start their episodes now, so that their next
+            # actions come from the modules their new episodes map to (as RLlib's loop)
+            for b in np.flatnonzero(waiting):
+                started[(int(b), len(acts))] = self._new_world(int(b))
             self.obs = obs
             self.state = self.env.core.global_state() if self.global_state else None
             obs_hist.append(obs)
             state_hist.append(self.state)
             acts.append(a.reshape(B, N, -1))
-            extras_hist.append({k: v.reshape(B, N, *v.shape[1:]) for k, v in ex.items()})
+            extras_hist.append({m: {k: v.reshape(B, N, *v.shape[1:]) for k, v in cols.items()}
+                                for m, cols in ex.items()})
             rews.append(rew)
             terms.append(term)
             truncs.append(trunc)
             times.append(time.perf_counter())
             n = int(acting.sum())
-            env_ts += n * N if by_agents else n
+            env_steps += n
+            counted += n * N if by_agents else n
             waiting = term | trunc
         return self._episodes(obs_hist, state_hist, acts, extras_hist, rews, terms, truncs,
-                              times)
+                              times, started)
 
     def _obs_item(self, obs: np.ndarray, state: np.ndarray | None, b: int) -> dict[str, Any]:
         """World b's {agent: observation} (row views)."""
@@ -253,16 +284,19 @@ class ArraySampler:
             return dict(zip(self.names, obs[b]))
         return {n: {"obs": o, "state": state[b]} for n, o in zip(self.names, obs[b])}
 
-    def _step_items(self, a: np.ndarray, ex: Mapping[str, np.ndarray], r: np.ndarray,
-                    b: int, seq: int) -> tuple[dict, dict, dict]:
-        """World b's {agent: action}, {agent: reward}, {agent: extra outputs} of a step."""
+    def _step_items(self, a: np.ndarray, ex: Mapping[str, Mapping[str, np.ndarray]],
+                    r: np.ndarray, b: int, modules: Mapping[str, Any], seq: int
+                    ) -> tuple[dict, dict, dict]:
+        """World b's {agent: action}, {agent: reward}, {agent: extra outputs} of a step
+        (each agent's outputs those of its module)."""
         names = self.names
-        extras = {n: {**{k: v[b, i] for k, v in ex.items()}, WEIGHTS_SEQ_NO: seq}
+        extras = {n: {**{k: v[b, i] for k, v in ex[modules[n]].items()}, WEIGHTS_SEQ_NO: seq}
                   for i, n in enumerate(names)}
         return dict(zip(names, a[b])), dict(zip(names, r[b].tolist())), extras
 
     def _episodes(self, obs_hist: list, state_hist: list, acts: list, extras_hist: list,
-                  rews: list, terms: list, truncs: list, times: list
+                  rews: list, terms: list, truncs: list, times: list,
+                  started: Mapping[tuple[int, int], _World]
                   ) -> tuple[list[MultiAgentEpisode], dict[str, Any]]:
         """Each world's steps as RLlib episode chunks (module docstring), and the counts."""
         runner = self.runner
@@ -276,8 +310,8 @@ class ArraySampler:
             w = self.worlds[b]
             k = 0
             while k < K:
-                if w.waiting:  # step k resets world b: a new episode from observation k + 1
-                    w = self.worlds[b] = self._new_world(b)
+                if w.waiting:  # step k reset world b: its new episode from observation k + 1
+                    w = self.worlds[b] = started[(b, k)]
                     k += 1
                     continue
                 rest = np.flatnonzero(done[k:, b])
@@ -292,7 +326,8 @@ class ArraySampler:
                         lst.append(item)
                 for j in range(k, e + 1):
                     obs_l.append(self._obs_item(obs_hist[j], state_hist[j], b))
-                    a_i, r_i, x_i = self._step_items(acts[j], extras_hist[j], rews[j], b, seq)
+                    a_i, r_i, x_i = self._step_items(acts[j], extras_hist[j], rews[j], b,
+                                                     w.modules, seq)
                     act_l.append(a_i)
                     rew_l.append(r_i)
                     ext_l.append(x_i)
