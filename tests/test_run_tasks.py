@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -67,7 +68,7 @@ def test_pool_workers_run_their_atexit_handlers_before_the_quick_exit(tmp_path):
     paths = [str(tmp_path / f"w{i}") for i in range(2)]
     with LocalPool(2) as pool:
         pids = pool.map(_note_at_exit, paths)
-    assert all(p > 0 for p in pids)
+    assert os.getpid() not in pids  # they ran in the pool's workers
     assert [Path(p).read_text() for p in paths] == ["ran", "ran"]
 
 

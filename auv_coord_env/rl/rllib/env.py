@@ -345,6 +345,14 @@ class _Counts:
         self.agents: dict[Any, int] = {}
         self.modules: dict[Any, int] = {}
 
+    def add(self, env_steps: int, episodes: int, agent_steps: Any) -> None:
+        """Add env steps, ended episodes and ``(agent, module, steps)`` triples."""
+        self.env += env_steps
+        self.episodes += episodes
+        for aid, mid, n in agent_steps:
+            self.agents[aid] = self.agents.get(aid, 0) + n
+            self.modules[mid] = self.modules.get(mid, 0) + n
+
 
 class FleetEnvRunner(MultiAgentEnvRunner):
     """``MultiAgentEnvRunner`` that steps ``num_envs_per_env_runner`` worlds in one
@@ -361,8 +369,9 @@ class FleetEnvRunner(MultiAgentEnvRunner):
 
     ``sample(num_timesteps=...)`` runs on arrays (:mod:`.sampler`): one forward pass per
     module and one compiled env step per step of all B worlds, the episode chunks built
-    at the end.  ``num_episodes``, random actions, user connectors, stateful modules and
-    per-episode callbacks take RLlib's own loop (``last_sampling`` says which ran);
+    at the end.  What the array path does not reproduce
+    (:func:`~.sampler.array_sampling_blocker`: ``num_episodes``, random actions, user
+    connectors, ...) takes RLlib's own loop (``last_sampling`` says which ran);
     ``array_sampling = False`` (a class or instance attribute) forces RLlib's loop.
     """
 
@@ -388,13 +397,9 @@ class FleetEnvRunner(MultiAgentEnvRunner):
 
     def _increase_sampled_metrics(self, num_steps: int, next_obs: Mapping[str, Any],
                                   episode: Any) -> int:
-        c = self.__dict__.setdefault("_counts", _Counts())
-        c.env += num_steps
-        c.episodes += int(episode.is_done)
-        for aid in next_obs:
-            c.agents[aid] = c.agents.get(aid, 0) + 1
-            mid = episode.module_for(aid)
-            c.modules[mid] = c.modules.get(mid, 0) + 1
+        self.__dict__.setdefault("_counts", _Counts()).add(
+            num_steps, int(episode.is_done),
+            ((aid, episode.module_for(aid), 1) for aid in next_obs))
         return num_steps
 
     def _sample(self, *, num_timesteps: int | None = None, num_episodes: int | None = None,
@@ -453,7 +458,7 @@ class FleetEnvRunner(MultiAgentEnvRunner):
             self._needs_initial_reset = False
             self._ongoing_episodes_for_metrics.clear()
         try:
-            episodes, counts = sampler.sample(num_timesteps, explore)
+            episodes = sampler.sample(num_timesteps, explore)
         except _EnvStepFailed as failed:
             # as RLlib's _try_env_step: recreate the env and sample again from fresh
             # episodes, or give up with a RuntimeError; the failed sample's steps are dropped
@@ -467,22 +472,21 @@ class FleetEnvRunner(MultiAgentEnvRunner):
                            "resetting its worlds: %s", cause)
             self.make_env()
             return self._sample_arrays(num_timesteps, explore, force_reset=True)
+        # the counters, from the chunks (len: the steps of a chunk, its lookback excluded)
         c = self.__dict__.setdefault("_counts", _Counts())
-        c.env += counts["env"]
-        c.episodes += counts["episodes"]
-        for aid, n in counts["agents"].items():
-            c.agents[aid] = c.agents.get(aid, 0) + n
-        for mid, n in counts["modules"].items():
-            c.modules[mid] = c.modules.get(mid, 0) + n
-        if counts["env"]:
-            self._log_env_steps(metric=self._metrics_num_env_steps_sampled,
-                                num_steps=counts["env"])
-        for ep in counts["ongoing"]:
-            self._ongoing_episodes_for_metrics[ep.id_].append(ep)
-        if self.episodes_to_numpy:
-            for ep in episodes:
+        env_steps = c.env
+        for ep in episodes:
+            c.add(len(ep), int(ep.is_done), ((aid, sa.module_id, len(sa))
+                                              for aid, sa in ep.agent_episodes.items()))
+            if ep.is_done:
+                self._done_episodes_for_metrics.append(ep)
+            else:
+                self._ongoing_episodes_for_metrics[ep.id_].append(ep)
+            if self.episodes_to_numpy:
                 ep.to_numpy()
-        self._done_episodes_for_metrics.extend(counts["done"])
+        if c.env > env_steps:
+            self._log_env_steps(metric=self._metrics_num_env_steps_sampled,
+                                num_steps=c.env - env_steps)
         return episodes
 
     def _flush_counts(self) -> None:

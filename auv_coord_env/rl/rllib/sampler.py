@@ -231,10 +231,9 @@ class ArraySampler:
         return actions.astype(np.float64)
 
     # -- sample -----------------------------------------------------------------------
-    def sample(self, num_timesteps: int, explore: bool) -> tuple[list[MultiAgentEpisode],
-                                                                 dict[str, Any]]:
-        """(episode chunks, counts) of at least ``num_timesteps`` env steps (or agent
-        steps, with ``count_steps_by="agent_steps"``), stepping all B worlds each time."""
+    def sample(self, num_timesteps: int, explore: bool) -> list[MultiAgentEpisode]:
+        """The episode chunks of at least ``num_timesteps`` env steps (or agent steps,
+        with ``count_steps_by="agent_steps"``), stepping all B worlds each time."""
         runner = self.runner
         B, N = self.B, self.N
         by_agents = runner.config.count_steps_by == "agent_steps"
@@ -297,15 +296,14 @@ class ArraySampler:
     def _episodes(self, obs_hist: list, state_hist: list, acts: list, extras_hist: list,
                   rews: list, terms: list, truncs: list, times: list,
                   started: Mapping[tuple[int, int], _World]
-                  ) -> tuple[list[MultiAgentEpisode], dict[str, Any]]:
-        """Each world's steps as RLlib episode chunks (module docstring), and the counts."""
+                  ) -> list[MultiAgentEpisode]:
+        """Each world's steps as RLlib episode chunks (module docstring): the done ones
+        in the order they ended, then the ongoing ones in world order."""
         runner = self.runner
         K, seq, names = len(acts), runner.weights_seq_no, self.names
         done = np.array(terms) | np.array(truncs)  # (K, B)
         finished: list[tuple[int, int, MultiAgentEpisode]] = []
         ongoing: list[MultiAgentEpisode] = []
-        env_steps = episodes = 0
-        module_steps: dict[str, int] = {}
         for b in range(self.B):
             w = self.worlds[b]
             k = 0
@@ -353,22 +351,14 @@ class ArraySampler:
                 # private fields (its runner sets them per step; the constructor has no
                 # argument for them)
                 ep._start_time, ep._last_step_time = times[k], times[e + 1]
-                steps = e - k + 1
-                env_steps += steps
-                for mid in w.modules.values():
-                    module_steps[mid] = module_steps.get(mid, 0) + steps
                 if ended:
-                    episodes += 1
                     finished.append((e, b, ep))
                     w.waiting = True
                 else:
                     ongoing.append(ep)
                     w.agent_episode_ids = dict(ep.agent_episode_ids)  # type: ignore[arg-type]
-                    w.env_t += steps
+                    w.env_t += e - k + 1
                     w.lookback = (obs_l[-2], act_l[-1], rew_l[-1], ext_l[-1])
                 k = e + 1
         finished.sort(key=lambda x: (x[0], x[1]))  # in the order they ended, as RLlib's loop
-        done_eps = [ep for _, _, ep in finished]
-        counts = {"env": env_steps, "episodes": episodes, "agents": dict.fromkeys(names, env_steps),
-                  "modules": module_steps, "done": done_eps, "ongoing": ongoing}
-        return done_eps + ongoing, counts
+        return [ep for _, _, ep in finished] + ongoing
