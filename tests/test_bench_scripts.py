@@ -110,24 +110,67 @@ def test_pid_tv_pareto_no_pid_gain_set_is_both_as_smooth_and_as_fast_as_asmc_bl(
 
 
 def test_pid_tv_pareto_asmc_trades_tv_for_speed_along_lambda_z(capsys):
-    """``--asmc``: ASMC-bl's own depth gain buys speed with rudder TV, monotonically
-    (docs/training.md: ASMC-bl's point is on its own front, so a policy meeting both
-    goals must beat the ASMC family itself there)."""
-    _load("pid_tv_pareto").asmc_front()
+    """``--asmc``: ASMC-bl's own depth gain buys speed with rudder TV, monotonically, and a
+    narrower depth-loop saturation does not beat ASMC-bl; a slower pitch-reference filter
+    (26) with a larger depth gain does, by a few per cent (docs/training.md)."""
+    mod = _load("pid_tv_pareto")
+    mod.asmc_front()
     rows = [[c.strip() for c in line.strip().strip("|").split("|")]
             for line in capsys.readouterr().out.splitlines()
             if line.startswith("| ") and not line.startswith("| lambda_z")]
-    scaled, saturated = rows[:7], rows[7:]
-    assert len(saturated) == 5 and all("," in r[0] for r in saturated)
+    n_scaled, n_sat = len(mod.LAMBDA_Z), len(mod.SATURATED)
+    scaled, saturated, filtered = (rows[:n_scaled], rows[n_scaled:n_scaled + n_sat],
+                                   rows[n_scaled + n_sat:])
+    assert len(filtered) == len(mod.OMEGA_SETS) and all("," in r[0] for r in saturated)
     assert sum("(ASMC-bl)" in r[0] for r in scaled) == 1
     iae, tv = [float(r[1]) for r in scaled], [float(r[2]) for r in scaled]
     # lambda_z ascending: IAE falls (to its floor) while TV rises
     assert all(b <= a + 1 for a, b in itertools.pairwise(iae)) and iae[-1] < iae[2] < iae[0]
     assert all(b > a for a, b in itertools.pairwise(tv))
-    # docs/training.md's reading: no variant of either table is at or below ASMC-bl on both
+    # docs/training.md's reading: no variant of the first two tables is at or below
+    # ASMC-bl on both ...
     ref_iae, ref_tv = iae[2], tv[2]
-    assert not [r for r in rows if "(ASMC-bl)" not in r[0]
+    assert not [r for r in scaled + saturated if "(ASMC-bl)" not in r[0]
                 and float(r[1]) <= ref_iae and float(r[2]) <= ref_tv]
+    # ... the filter alone (lambda_z 0.05, omega_theta 0.4) trades speed for TV, and with
+    # lambda_z 0.06 it is below ASMC-bl on both, by a few per cent only
+    by = {r[0]: (float(r[1]), float(r[2])) for r in filtered}
+    assert by["0.05, 0.4"][1] < ref_tv and by["0.05, 0.4"][0] > ref_iae
+    lz06 = by["0.06, 0.4"]
+    assert 0.85 * ref_iae < lz06[0] < ref_iae and 0.7 * ref_tv < lz06[1] < ref_tv
+
+
+def test_pid_tv_pareto_open_loop_bound_lies_far_below_asmc_bl(capsys):
+    """``--bound``: the L1-optimal open-loop rudder of the linearised plant, flown on the
+    nonlinear plant, has both a lower TV and a far lower IAE than ASMC-bl on the same
+    episode, also counting the first move from rest; the linear model predicts the
+    nonlinear flight (small pitch), so the optimum is not an artefact of the model."""
+    rows = _load("pid_tv_pareto").open_loop_bound(mus=(10000.0,))
+    bound, ref = rows
+    assert ref["mu"] is None and abs(ref["iae"] - 615) < 5  # the episode of the tables
+    assert abs(bound["iae"] - bound["lin"]) < 0.02 * bound["lin"]
+    assert bound["final"] < 0.05
+    assert bound["tv"] < ref["tv"] and bound["tv_rest"] < ref["tv_rest"]
+    assert bound["iae"] < 0.75 * ref["iae"]
+    out = capsys.readouterr().out
+    assert "| ASMC-bl (reference) |" in out and "| 10000 |" in out
+
+
+@pytest.mark.slow
+def test_pid_tv_pareto_goal_scenarios_of_the_retuned_asmc(capsys):
+    """``--goal 0.06,0.4`` (docs/training.md): on the benchmark's episodes the retuned
+    ASMC is below ASMC-bl on IAE and TV on the noise-free scenarios, and it reproduces the
+    benchmark's ASMC-bl figures (paper: 653 m s, 1.20 deg)."""
+    res = _load("pid_tv_pareto").goal_scenarios(0.06, 0.4)
+    paper = res["paper"]
+    assert abs(paper["iae_asmc_bl"] - 653) < 1 and abs(paper["tv_asmc_bl"] - 1.20) < 0.01
+    for name in ("paper", "paper_uncertain"):
+        r = res[name]
+        assert r["iae_tuned"] < r["iae_asmc_bl"] and r["tv_tuned"] < r["tv_asmc_bl"]
+    # the price: slower than ASMC-bl on the larger fault scenarios, and no better at
+    # settling on cycles20_faults (a current, no integral action)
+    assert res["chain5_faults"]["iae_tuned"] > res["chain5_faults"]["iae_asmc_bl"]
+    assert res["cycles20_faults"]["success_tuned"] == 0.0
 
 
 def _pareto_rows(out):
