@@ -191,3 +191,31 @@ def test_pid_tv_pareto_decoupled_inner_gains_do_not_reach_asmc_bl_either(capsys)
     iae = [float(r[3]) for r in front]
     assert iae == sorted(iae) and iae[0] < iae_ref
     assert not [r for r in front if float(r[3]) <= iae_ref and float(r[4]) <= tv_ref]
+
+
+def test_smooth_teacher_meets_both_noise_free_goals_without_messages(capsys):
+    """benchmarks/smooth_teacher.py on ``paper`` (docs/training.md, "A teacher for it"):
+    the prototype flies the fleet observation (no message channel) and its first set is
+    below ASMC-bl's IAE and TV on the benchmark's episodes; the integral costs IAE there."""
+    mod = _load("smooth_teacher")
+    (ref, own, integral, *_rest) = mod.evaluate(["paper"])["paper"]
+    assert abs(ref["iae"] - 653) < 1 and abs(ref["tv"] - 1.20) < 0.01  # the benchmark's
+    assert own["iae"] < ref["iae"] and own["tv"] < ref["tv"] and own["success"] == 1.0
+    assert own["iae"] < integral["iae"] < ref["iae"]
+    assert "| ASMC-bl (reference) | 653 |" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_smooth_teacher_is_too_slow_on_cycles20(capsys):
+    """The obstacle docs/training.md names: on ``cycles20_faults`` every set is slower
+    than ASMC-bl and none settles, while each chatters less."""
+    rows = _load("smooth_teacher").evaluate(["cycles20_faults"])["cycles20_faults"]
+    ref, sets = rows[0], rows[1:]
+    assert all(r["iae"] > ref["iae"] and r["success"] == 0.0 and r["tv"] < ref["tv"]
+               for r in sets)
+
+
+def test_smooth_teacher_rejects_malformed_sets():
+    mod = _load("smooth_teacher")
+    with pytest.raises(Exception, match="LAMBDA_Z:OMEGA_THETA:PHI:K_I:ZONE"):
+        mod._sets("0.06:0.4")
