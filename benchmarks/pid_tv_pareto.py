@@ -47,8 +47,9 @@ LAMBDA_Z = (0.03, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15)
 #: descent rate lambda_z * phi_z, then the first-order approach over the last phi_z metres
 SATURATED = ((0.07, 5.0), (0.1, 5.0), (0.1, 3.0), (0.15, 3.0), (0.15, 2.0))
 #: (lambda_z, omega_theta): a slower reference filter (26) (0.5 rad/s in ASMC-bl) with the
-#: depth gain raised to win the speed back; from a 200-set grid (lambda_z 0.05-0.3,
-#: phi_z 3-15 m, omega_theta 0.1-0.6), the region where it beats ASMC-bl and around it
+#: depth gain raised to win the speed back; from two exploratory grids (208 sets:
+#: lambda_z 0.05-0.3, phi_z 3-15 m, omega_theta 0.1-0.6), the region where it beats
+#: ASMC-bl and around it
 OMEGA_SETS = ((0.05, 0.4), (0.05, 0.35), (0.055, 0.45), (0.06, 0.4), (0.065, 0.4),
               (0.07, 0.35), (0.08, 0.35), (0.1, 0.35), (0.08, 0.25))
 #: weights mu [m s per rad of rudder TV] of the open-loop bound's IAE + mu * TV
@@ -102,15 +103,9 @@ def goal_scenarios(lambda_z: float, omega_theta: float, *, episodes: int = 10,
     episode's generator, initial depths from the benchmark's [5, 15] m); per scenario the
     means of IAE and TV and the success rate of both.  The goal scenarios are
     ``benchmarks/fleet_eval.py``'s."""
-    from fleet_eval import GOAL_SCENARIOS
+    from fleet_eval import GOAL_SCENARIOS, means_on_benchmark_episodes
 
     from auv_coord_env.control.smc import DepthLoopGains
-    from auv_coord_env.experiments.benchmark import (
-        episode_metrics,
-        episode_seed,
-        resolve_scenario,
-    )
-    from auv_coord_env.streams import WorldStreams
 
     tuned = DepthLoopGains(lambda_z=lambda_z, omega_theta=omega_theta)
     out: dict[str, dict[str, float]] = {}
@@ -119,21 +114,14 @@ def goal_scenarios(lambda_z: float, omega_theta: float, *, episodes: int = 10,
           f"{lambda_z:g}, {omega_theta:g} |")
     print("|---|---|---|---|---|---|---|")
     for name in GOAL_SCENARIOS:
-        sc = resolve_scenario(name)
-        core = FleetCore(sc.config, n_worlds=2 * episodes)
-        kw = {} if sc.model is None else {"model": sc.model}
-        blocks = [make_policy("asmc-bl", core, **kw), make_policy("asmc-bl", core, **kw,
-                                                                   depth=tuned)]
-        seeds = [episode_seed(seed, sc.key, e) for e in range(episodes)]
-        streams = WorldStreams([np.random.default_rng(s) for s in seeds * 2])
-        eps = rollout(core, PerWorld(blocks, episodes), streams, seeds=seeds * 2).episodes()
-        limit = sc.config.vehicles[0].rudder_limit
-        ms = [episode_metrics(ep, limit) for ep in eps]
-        row = {}
-        for tag, part in (("asmc_bl", ms[:episodes]), ("tuned", ms[episodes:])):
-            row[f"iae_{tag}"] = float(np.mean([m["depth_iae_m_s"] for m in part]))
-            row[f"tv_{tag}"] = float(np.mean([m["rudder_total_variation_deg"] for m in part]))
-            row[f"success_{tag}"] = float(np.mean([m["success"] for m in part]))
+        def both(core: FleetCore, model: object) -> list:
+            kw = {} if model is None else {"model": model}
+            return [make_policy("asmc-bl", core, **kw),
+                    make_policy("asmc-bl", core, **kw, depth=tuned)]
+
+        ref, new = means_on_benchmark_episodes(name, both, episodes=episodes, seed=seed)
+        row = {f"{key}_{tag}": part[key] for tag, part in (("asmc_bl", ref), ("tuned", new))
+               for key in ("iae", "tv", "success")}
         out[name] = row
         print(f"| `{name}` | {row['iae_asmc_bl']:.0f} | {row['iae_tuned']:.0f} "
               f"| {row['tv_asmc_bl']:.2f} | {row['tv_tuned']:.2f} "

@@ -33,7 +33,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from fleet_eval import GOAL_SCENARIOS
+from fleet_eval import GOAL_SCENARIOS, means_on_benchmark_episodes
 
 from auv_coord_env.comms import Inbox
 from auv_coord_env.control.depth_loop import coordinated_depth_reference, pitch_command
@@ -45,9 +45,7 @@ from auv_coord_env.control.smc import (
     SMCGains,
 )
 from auv_coord_env.envs.core import FleetCore
-from auv_coord_env.experiments.benchmark import episode_metrics, episode_seed, resolve_scenario
-from auv_coord_env.experiments.rollout import PerWorld, rollout
-from auv_coord_env.streams import WorldStreams
+from auv_coord_env.experiments.benchmark import resolve_scenario
 from baselines import make_policy
 from baselines.scripted import SMCPolicy
 
@@ -129,27 +127,18 @@ def evaluate(scenarios: Sequence[str] = GOAL_SCENARIOS,
     out: dict[str, list[dict[str, float]]] = {}
     for name in scenarios:
         t0 = time.perf_counter()
-        sc = resolve_scenario(name)
-        seeds = [episode_seed(seed, sc.key, e) for e in range(episodes)]
-        limit = sc.config.vehicles[0].rudder_limit
-        ref_core = FleetCore(sc.config, n_worlds=episodes)
-        kw = {} if sc.model is None else {"model": sc.model}
-        flown = [rollout(ref_core, make_policy("asmc-bl", ref_core, **kw),
-                         WorldStreams([np.random.default_rng(s) for s in seeds]),
-                         seeds=seeds).episodes()]
+
+        def reference(core: FleetCore, model: Any) -> list:
+            return [make_policy("asmc-bl", core, **({} if model is None else {"model": model}))]
+
+        def teachers(core: FleetCore, model: Any) -> list:
+            return [_policy(core, model, g) for g in sets]
+
+        rows = means_on_benchmark_episodes(name, reference, episodes=episodes, seed=seed)
         # the teacher on the fleet policy's observation: no messages, three slots
-        core = FleetCore(sc.config.replace(message_dim=0, n_slots=3),
-                         n_worlds=episodes * len(sets))
-        eps = rollout(core, PerWorld([_policy(core, sc.model, g) for g in sets], episodes),
-                      WorldStreams([np.random.default_rng(s) for s in seeds * len(sets)]),
-                      seeds=seeds * len(sets)).episodes()
-        flown += [eps[k * episodes:(k + 1) * episodes] for k in range(len(sets))]
-        rows = []
-        for part in flown:
-            ms = [episode_metrics(ep, limit) for ep in part]
-            rows.append({key: float(np.mean([m[col] for m in ms])) for key, col in (
-                ("iae", "depth_iae_m_s"), ("tv", "rudder_total_variation_deg"),
-                ("success", "success"), ("terminated", "terminated"))})
+        fleet_obs = resolve_scenario(name).config.replace(message_dim=0, n_slots=3)
+        rows += means_on_benchmark_episodes(name, teachers, config=fleet_obs,
+                                            episodes=episodes, seed=seed)
         out[name] = rows
         ref = rows[0]
         print(f"`{name}` ({time.perf_counter() - t0:.0f} s)")
