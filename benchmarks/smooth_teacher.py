@@ -20,7 +20,11 @@ part of the package:
 * integral action in the depth loop, as the PID's: ``I += k_i dt z_tilde`` while
   ``|z_tilde| <= zone`` and the path-angle guard does not block, ``|I| <= 0.1 m/s``,
   subtracted from the commanded depth rate of (23);
-* the boundary layer of sat(s / phi) as a parameter (ASMC-bl's is k dt = 0.5 rad/s).
+* the boundary layer of sat(s / phi) as a parameter (ASMC-bl's is k dt = 0.5 rad/s);
+* optionally, a gain schedule on the coordinated depth error: lambda_z and omega_theta
+  blend from the set's pair (for large errors) to a fast pair (for small ones) with the
+  weight ``1 / (1 + (z_tilde / e_s)^2)``, and the filter (26) is stepped exactly with the
+  blended omega_theta of each vehicle.
 
 ``docs/training.md`` ("A teacher for it") quotes the output.
 """
@@ -49,22 +53,29 @@ from auv_coord_env.experiments.benchmark import resolve_scenario
 from baselines import make_policy
 from baselines.scripted import SMCPolicy
 
-#: (lambda_z, omega_theta, boundary layer [rad/s], k_i [1/s^2], integral zone [m])
-SETS: tuple[tuple[float, float, float, float, float], ...] = (
+#: (lambda_z, omega_theta, boundary layer [rad/s], k_i [1/s^2], integral zone [m]), and
+#: optionally the schedule's (fast lambda_z, fast omega_theta, e_s [m])
+SETS: tuple[tuple[float, ...], ...] = (
     (0.06, 0.4, 0.5, 0.0, 1.0),     # pid_tv_pareto's (0.06, 0.4), own pitch loop only
     (0.06, 0.4, 0.5, 0.001, 1.0),   # + the PID's integral
     (0.06, 0.4, 2.0, 0.001, 0.3),   # + a wider boundary layer, a narrower zone
     (0.06, 0.4, 5.0, 0.001, 1.0),
     (0.065, 0.4, 2.0, 0.001, 0.3),
+    (0.15, 0.5, 2.0, 0.001, 1.0),   # the PID's depth gain, ASMC-bl's reference filter
+    (0.15, 2.0, 2.0, 0.001, 1.0),   # and a fast reference filter: settles cycles20_faults
+    (0.06, 0.4, 2.0, 0.001, 1.0, 0.15, 2.0, 1.0),   # the two, scheduled on |z_tilde|
+    (0.055, 0.35, 2.0, 0.001, 1.0, 0.1, 1.0, 0.8),  # the nearest to every goal
 )
 INTEGRAL_LIMIT = 0.1  # [m/s], the PID's
 
 
 class SmoothSMC(SlidingModeController):
-    """The prototype teacher (module docstring); ``k_i`` and ``zone`` set per instance."""
+    """The prototype teacher (module docstring); ``k_i``, ``zone`` and the schedule
+    (``schedule``: fast lambda_z, fast omega_theta, e_s; None: off) set per instance."""
 
     k_i: float = 0.0
     zone: float = 1.0
+    schedule: tuple[float, float, float] | None = None
 
     def _initial_extra(self, shape: tuple[int, ...]) -> dict[str, np.ndarray]:
         return {"integral": np.zeros(shape)}
@@ -73,11 +84,17 @@ class SmoothSMC(SlidingModeController):
         st, g = self.state, self.depth
         z_ref, z_ref_rate = coordinated_depth_reference(inbox)  # (15)-(16)
         z_tilde = own.z - z_ref
+        lz: float | np.ndarray = g.lambda_z
+        om: float | np.ndarray = g.omega_theta
+        if self.schedule is not None:
+            lz_fast, om_fast, e_s = self.schedule
+            w = 1.0 / (1.0 + (z_tilde / e_s) ** 2)
+            lz, om = lz + (lz_fast - lz) * w, om + (om_fast - om) * w
         # (23)-(25) minus the integral term
-        rate_cmd = (z_ref_rate - g.lambda_z * g.phi_z * np.clip(z_tilde / g.phi_z, -1.0, 1.0)
+        rate_cmd = (z_ref_rate - lz * g.phi_z * np.clip(z_tilde / g.phi_z, -1.0, 1.0)
                     - st.extra["integral"])
         theta_f, self._guard = pitch_command(rate_cmd, own.u, own.w, g.max_path_angle)
-        om = g.omega_theta
+        self._om, self._theta_f = om, theta_f
         theta_d_acc = om * om * (theta_f - st.theta_d) - 2.0 * om * st.theta_d_rate  # (26)
         e, e_rate = own.theta - st.theta_d, own.q - st.theta_d_rate  # own error, no (30)
         s = e_rate + self._slope() * e  # (33)
@@ -85,6 +102,15 @@ class SmoothSMC(SlidingModeController):
                       np.cos(own.theta)], axis=-1)
         return {"z_tilde": z_tilde, "theta_f": theta_f, "theta_d_acc": theta_d_acc, "e": e,
                 "e_rate": e_rate, "s": s, "xi": s, "y": y}
+
+    def _advance_filter(self, theta_d_acc: np.ndarray, dt: float) -> None:
+        # the exact step of (26) under the held theta_f, with each vehicle's omega_theta
+        st, om = self.state, self._om
+        ex = np.exp(-om * dt)
+        d = st.theta_d - self._theta_f
+        c1 = st.theta_d_rate + om * d
+        st.theta_d = self._theta_f + (d + c1 * dt) * ex
+        st.theta_d_rate = (c1 - om * (d + c1 * dt)) * ex
 
     def compute(self, own: OwnMeasurements, inbox: Inbox, dt: float, *,
                 sigma: np.ndarray | None = None) -> ControlTerms:
@@ -104,19 +130,22 @@ class SmoothPolicy(SMCPolicy):
     reads_messages = False
     k_i: float = 0.0
     zone: float = 1.0
+    schedule: tuple[float, float, float] | None = None
 
     def _new_controller(self) -> SmoothSMC:
         c = SmoothSMC(self.model, depth=self.depth, smc=self.smc)
-        c.k_i, c.zone = self.k_i, self.zone
+        c.k_i, c.zone, c.schedule = self.k_i, self.zone, self.schedule
         return c
 
 
 def _policy(core: FleetCore, model: Any, gains: Sequence[float]) -> SmoothPolicy:
-    lz, om, bl, ki, zone = gains
+    lz, om, bl, ki, zone = gains[:5]
     kw = {} if model is None else {"model": model}
     p = SmoothPolicy.from_env(core, **kw, depth=DepthLoopGains(lambda_z=lz, omega_theta=om),
                               smc=SMCGains(boundary_layer=bl))
     p.k_i, p.zone = ki, zone
+    if len(gains) == 8:
+        p.schedule = (gains[5], gains[6], gains[7])
     return p
 
 
@@ -142,7 +171,8 @@ def evaluate(scenarios: Sequence[str] = GOAL_SCENARIOS,
         out[name] = rows
         ref = rows[0]
         print(f"`{name}` ({time.perf_counter() - t0:.0f} s)")
-        print("| set (lambda_z, omega_theta, phi, k_i, zone) | IAE [m s] | rudder TV [deg] "
+        print("| set (lambda_z, omega_theta, phi, k_i, zone[, fast lambda_z, fast omega_theta, "
+              "e_s]) | IAE [m s] | rudder TV [deg] "
               "| success | terminated | goals met |")
         print("|---|---|---|---|---|---|")
         for label, r in zip(["ASMC-bl (reference)", *(", ".join(f"{v:g}" for v in g)
@@ -158,9 +188,10 @@ def evaluate(scenarios: Sequence[str] = GOAL_SCENARIOS,
 
 def _sets(text: str) -> list[tuple[float, ...]]:
     sets = [tuple(float(v) for v in part.split(":")) for part in text.split(";") if part]
-    if not sets or any(len(s) != 5 for s in sets):
+    if not sets or any(len(s) not in (5, 8) for s in sets):
         raise argparse.ArgumentTypeError(
-            f"--sets: expected LAMBDA_Z:OMEGA_THETA:PHI:K_I:ZONE[;...], got {text!r}")
+            "--sets: expected LAMBDA_Z:OMEGA_THETA:PHI:K_I:ZONE[:FAST_LAMBDA_Z:FAST_OMEGA_THETA"
+            f":E_S][;...], got {text!r}")
     return sets
 
 
