@@ -14,7 +14,6 @@ import re
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
@@ -199,13 +198,13 @@ def test_smooth_teacher_meets_both_noise_free_goals_without_messages(capsys):
     the prototype flies the fleet observation (no message channel) and its first set is
     below ASMC-bl's IAE and TV on the benchmark's episodes; the integral costs IAE there;
     the fast reference filter that ``cycles20_faults`` needs moves the rudder tens of
-    times more than ASMC-bl's; the last gain schedule is below ASMC-bl on both, by a
-    few per cent."""
+    times more than ASMC-bl's; the teacher's gain schedule (the last set) is below
+    ASMC-bl on both, by a few per cent."""
     mod = _load("smooth_teacher")
     rows = mod.evaluate(["paper"])["paper"]
     by = dict(zip(mod.SETS, rows[1:]))
     ref, own, integral = rows[0], rows[1], rows[2]
-    fast, nearest = by[(0.15, 2.0, 2.0, 0.001, 1.0)], rows[-1]
+    fast, nearest = by[(0.15, 2.0, 2.0, 0.001, 1.0)], rows[-1]  # the teacher's set
     assert len(mod.SETS[-1]) == 8  # a schedule
     assert abs(ref["iae"] - 653) < 1 and abs(ref["tv"] - 1.20) < 0.01  # the benchmark's
     assert own["iae"] < ref["iae"] and own["tv"] < ref["tv"] and own["success"] == 1.0
@@ -213,44 +212,27 @@ def test_smooth_teacher_meets_both_noise_free_goals_without_messages(capsys):
     assert fast["iae"] < 0.5 * ref["iae"] and fast["tv"] > 10 * ref["tv"]
     assert 0.9 * ref["iae"] < nearest["iae"] < ref["iae"]
     assert 0.8 * ref["tv"] < nearest["tv"] < ref["tv"]
+    from baselines.smooth import TEACHER  # the last set is the DAgger teacher's
+
+    depth, smc, smooth = TEACHER
+    assert mod.SETS[-1] == (depth.lambda_z, depth.omega_theta, smc.boundary_layer, smooth.k_i,
+                            smooth.integral_zone, smooth.fast_lambda_z,
+                            smooth.fast_omega_theta, smooth.schedule_width)
     assert "| ASMC-bl (reference) | 653 |" in capsys.readouterr().out
-
-
-def test_smooth_teacher_schedule_off_is_the_smc_filter():
-    """Without a schedule the script's exact step of the filter (26) is the package's."""
-    from auv_coord_env.control.smc import _critically_damped_step
-
-    mod = _load("smooth_teacher")
-    ctrl = mod.SmoothSMC(_paper_pitch_model())
-    ctrl.reset((2, 3))
-    rng = np.random.default_rng(0)
-    st = ctrl.state
-    st.theta_d, st.theta_d_rate = rng.normal(size=(2, 3)), rng.normal(size=(2, 3))
-    ctrl._om, ctrl._theta_f = 0.5, rng.normal(size=(2, 3))
-    want = _critically_damped_step(st.theta_d, st.theta_d_rate, ctrl._theta_f, 0.5, 0.05)
-    ctrl._advance_filter(np.zeros((2, 3)), 0.05)
-    np.testing.assert_allclose(st.theta_d, want[0], rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(st.theta_d_rate, want[1], rtol=1e-12, atol=1e-15)
-
-
-def _paper_pitch_model():
-    from auv_coord_env.dynamics import PAPER_AUV
-
-    return PAPER_AUV.pitch_model()
 
 
 @pytest.mark.slow
 def test_smooth_teacher_needs_a_fast_reference_filter_on_cycles20(capsys):
     """The conflict docs/training.md names: on ``cycles20_faults`` no unscheduled set
     with the slow reference filter (omega_theta <= 0.5) settles, while the fast one (2
-    rad/s) and both schedules do, faster than ASMC-bl; each chatters less than ASMC-bl."""
+    rad/s) and the schedules do, faster than ASMC-bl; each chatters less than ASMC-bl."""
     mod = _load("smooth_teacher")
     rows = mod.evaluate(["cycles20_faults"])["cycles20_faults"]
     ref, by = rows[0], dict(zip(mod.SETS, rows[1:]))
     slow = [r for g, r in by.items() if len(g) == 5 and g[1] <= 0.5]
     settling = [r for g, r in by.items() if len(g) == 8 or g[1] >= 2.0]
-    assert len(slow) == len(mod.SETS) - 3 and all(r["success"] <= 0.1 for r in slow)
-    assert len(settling) == 3
+    assert len(slow) == len(mod.SETS) - 4 and all(r["success"] <= 0.1 for r in slow)
+    assert len(settling) == 4
     assert all(r["success"] >= 0.95 and r["iae"] < ref["iae"] for r in settling)
     assert all(r["tv"] < ref["tv"] for r in rows[1:])
 

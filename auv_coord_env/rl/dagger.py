@@ -30,6 +30,10 @@ of the range against the teacher on ``cycles20_faults`` (its link delay), a 0.1-
 offset at the end of the episode and 30 % success there; polish and 6 scenarios per
 iteration brought the bias under 3e-4 for three seeds (``docs/training.md``).
 
+The teacher is the PID by default (the shipped policy's); ``--teacher smooth`` takes
+the gain-scheduled, message-free SMC of :mod:`baselines.smooth` instead (``teacher`` in
+:class:`DaggerSettings`; ``docs/training.md``, "DAgger with the smooth teacher").
+
 Run: ``python -m auv_coord_env.rl.dagger --seed 0 --out runs/dagger_s0`` (options:
 ``--help``).  Writes ``model.zip``, ``config.yaml`` (a :class:`~.config.TrainConfig`
 whose ``env_kwargs`` are the observation keys the benchmark gives the policy) and
@@ -80,6 +84,9 @@ class DaggerSettings:
     slot_sizes: tuple[int, ...] = (32, 32)
     net_arch: tuple[int, ...] = (64, 64)
     randomise: bool = True  # False: every episode is the base config on the paper graph
+    #: "pid" (the cascaded PID, the shipped policy's) or "smooth" (the gain-scheduled,
+    #: message-free SMC of baselines.smooth: docs/training.md, "A teacher for it")
+    teacher: str = "pid"
     base_overrides: dict[str, Any] = field(default_factory=dict)
 
 
@@ -155,14 +162,28 @@ class Student:
         return last
 
 
+TEACHERS = ("pid", "smooth")
+
+
+def make_teacher(name: str, core: FleetCore) -> Any:
+    """The scripted teacher ``name`` (one of :data:`TEACHERS`) acting on ``core``."""
+    if name == "pid":
+        from baselines import make_policy
+
+        return make_policy("pid", core)
+    if name == "smooth":
+        from baselines.smooth import make_teacher as smooth_teacher
+
+        return smooth_teacher(core)
+    raise ValueError(f"teacher: unknown teacher {name!r}; allowed: {list(TEACHERS)}")
+
+
 def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerSettings,
          rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """One scenario's worlds under the DAgger mixture: (obs, teacher actions, stats)."""
-    from baselines import make_policy
-
     W = settings.worlds
     core = FleetCore(cfg, n_worlds=W)
-    teacher = make_policy("pid", core)
+    teacher = make_teacher(settings.teacher, core)
     teacher.reset()
     res = core.reset(rng)
     use_teacher = rng.random(W) < beta if student is not None else np.ones(W, dtype=bool)
@@ -190,6 +211,9 @@ def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerS
 
 def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dict[str, Any]:
     """Run DAgger (module docstring); save to ``out`` if given; returns the log."""
+    if settings.teacher not in TEACHERS:
+        raise ValueError(f"teacher: unknown teacher {settings.teacher!r}; allowed: "
+                         f"{list(TEACHERS)}")
     import torch
 
     torch.set_num_threads(1)
@@ -278,11 +302,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:  # pragma: no cover -
                     help="ablation: every episode is the paper graph without faults")
     ap.add_argument("--memory", choices=("none", "integral"), default="integral",
                     help="ablation: observation_memory")
+    ap.add_argument("--teacher", choices=TEACHERS, default=d.teacher,
+                    help="the scripted teacher (docs/training.md)")
     a = ap.parse_args(argv)
     s = DaggerSettings(seed=a.seed, iterations=a.iterations, configs_per_iter=a.configs_per_iter,
                        worlds=a.worlds, episode_duration=a.episode_duration, epochs=a.epochs,
                        polish_epochs=a.polish_epochs,
-                       randomise=not a.no_randomise,
+                       randomise=not a.no_randomise, teacher=a.teacher,
                        base_overrides={"observation_memory": a.memory})
     return train_dagger(s, a.out)
 
