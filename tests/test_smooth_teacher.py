@@ -110,3 +110,18 @@ def test_dagger_names_its_teacher_and_rejects_unknown_ones(tmp_path):
                                       episode_duration=2.0, epochs=1, subsample=4,
                                       teacher="smooth"), tmp_path / "run")
     assert log["settings"]["teacher"] == "smooth" and log["iterations"][0]["samples"] > 0
+
+
+def test_dagger_dense_start_keeps_every_step_of_the_transient(tmp_path):
+    pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    from auv_coord_env.rl.dagger import DaggerSettings, train_dagger
+
+    with pytest.raises(ValueError, match="dense_start_s"):
+        train_dagger(DaggerSettings(dense_start_s=-1.0))
+    tiny = {"iterations": 1, "configs_per_iter": 1, "worlds": 2, "episode_duration": 2.0,
+            "epochs": 1, "subsample": 10, "randomise": False}
+    plain = train_dagger(DaggerSettings(**tiny))["iterations"][0]["samples"]
+    dense = train_dagger(DaggerSettings(**tiny, dense_start_s=1.0))["iterations"][0]["samples"]
+    # 40 steps: every 10th kept (4), or every one of the first 20, then 20 and 30 (22)
+    assert (plain, dense) == (4 * 2 * 3, 22 * 2 * 3)

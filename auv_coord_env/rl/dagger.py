@@ -87,6 +87,11 @@ class DaggerSettings:
     #: "pid" (the cascaded PID, the shipped policy's) or "smooth" (the gain-scheduled,
     #: message-free SMC of baselines.smooth: docs/training.md, "A teacher for it")
     teacher: str = "pid"
+    #: keep every step (not every subsample-th) of the first ``dense_start_s`` seconds of
+    #: each episode: the transient from the initial condition is a small share of the
+    #: steps but, for a smooth teacher, most of its rudder movement (0: off; tried with
+    #: the smooth teacher in docs/training.md, it did not make the clone smooth)
+    dense_start_s: float = 0.0
     base_overrides: dict[str, Any] = field(default_factory=dict)
 
 
@@ -190,10 +195,11 @@ def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerS
     alive = np.ones(W, dtype=bool)
     xs, ys = [], []
     steps = core.episode_steps
+    dense = round(settings.dense_start_s / cfg.control_dt)
     for k in range(steps):
         obs = res.obs
         ta = np.clip(teacher(obs)[..., :1], -1.0, 1.0)
-        if k % settings.subsample == 0 and alive.any():
+        if (k % settings.subsample == 0 or k < dense) and alive.any():
             xs.append(obs[alive].reshape(-1, obs.shape[-1]))
             ys.append(ta[alive].reshape(-1, 1))
         if use_teacher.all() or student is None:
@@ -214,6 +220,10 @@ def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dic
     if settings.teacher not in TEACHERS:
         raise ValueError(f"teacher: unknown teacher {settings.teacher!r}; allowed: "
                          f"{list(TEACHERS)}")
+    if not (isinstance(settings.dense_start_s, (int, float))
+            and 0 <= settings.dense_start_s < float("inf")):
+        raise ValueError(f"dense_start_s: must be a finite time >= 0 s, got "
+                         f"{settings.dense_start_s!r}")
     import torch
 
     torch.set_num_threads(1)
@@ -304,11 +314,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:  # pragma: no cover -
                     help="ablation: observation_memory")
     ap.add_argument("--teacher", choices=TEACHERS, default=d.teacher,
                     help="the scripted teacher (docs/training.md)")
+    ap.add_argument("--dense-start", type=float, default=d.dense_start_s, metavar="SECONDS",
+                    help="keep every step of each episode's first SECONDS (0: off)")
     a = ap.parse_args(argv)
     s = DaggerSettings(seed=a.seed, iterations=a.iterations, configs_per_iter=a.configs_per_iter,
                        worlds=a.worlds, episode_duration=a.episode_duration, epochs=a.epochs,
                        polish_epochs=a.polish_epochs,
                        randomise=not a.no_randomise, teacher=a.teacher,
+                       dense_start_s=a.dense_start,
                        base_overrides={"observation_memory": a.memory})
     return train_dagger(s, a.out)
 
