@@ -21,7 +21,6 @@ smooth_teacher.py`` flies the sets):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +34,8 @@ from .smc import (
     OwnMeasurements,
     SlidingModeController,
     SMCGains,
+    _nonnegative,
+    _positive,
 )
 
 __all__ = ["SmoothGains", "SmoothSlidingModeController"]
@@ -58,14 +59,8 @@ class SmoothGains:
     schedule_width: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("k_i", "schedule_width"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {v!r}")
-        for name in ("integral_zone", "integral_limit", "fast_lambda_z", "fast_omega_theta"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+        _nonnegative(self, "k_i", "schedule_width")
+        _positive(self, "integral_zone", "integral_limit", "fast_lambda_z", "fast_omega_theta")
 
 
 class SmoothSlidingModeController(SlidingModeController):
