@@ -21,6 +21,7 @@ smooth_teacher.py`` flies the sets):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,8 +35,6 @@ from .smc import (
     OwnMeasurements,
     SlidingModeController,
     SMCGains,
-    _nonnegative,
-    _positive,
 )
 
 __all__ = ["SmoothGains", "SmoothSlidingModeController"]
@@ -59,8 +58,14 @@ class SmoothGains:
     schedule_width: float = 0.0
 
     def __post_init__(self) -> None:
-        _nonnegative(self, "k_i", "schedule_width")
-        _positive(self, "integral_zone", "integral_limit", "fast_lambda_z", "fast_omega_theta")
+        for name in ("k_i", "schedule_width", "integral_zone", "integral_limit",
+                     "fast_lambda_z", "fast_omega_theta"):
+            v = getattr(self, name)
+            zero_ok = name in ("k_i", "schedule_width")  # 0 turns these off
+            if not (isinstance(v, (int, float)) and math.isfinite(v)
+                    and (v >= 0 if zero_ok else v > 0)):
+                raise ValueError(f"{name}: must be finite and {'>=' if zero_ok else '>'} 0, "
+                                 f"got {v!r}")
 
 
 class SmoothSlidingModeController(SlidingModeController):
