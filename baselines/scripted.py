@@ -266,6 +266,12 @@ class ScriptedPolicy:
         """The controller of ``agent`` (e.g. to log the adaptive estimates)."""
         return self._agents[agent]
 
+    @property
+    def batch_controller(self) -> Any:
+        """The batched controller of the running episode (None before the first batched
+        call after :meth:`reset`), e.g. to read its reference filter's state."""
+        return None if self._batch is None else self._batch[0]
+
     # ------------------------------------------------------------------ acting
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``{agent: observation}`` -> ``{agent: action}`` (PettingZoo parallel API)."""

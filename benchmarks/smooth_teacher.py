@@ -1,7 +1,7 @@
 """A candidate DAgger teacher for the smooth-rudder goal (issue 11), flown on the goal scenarios.
 
 ``python benchmarks/smooth_teacher.py [--scenarios paper,cycles20_faults]
-[--sets LAMBDA_Z:OMEGA_THETA:PHI:K_I:ZONE[:FAST_LAMBDA_Z:FAST_OMEGA_THETA:E_S];...]``
+[--sets LAMBDA_Z:OMEGA_THETA:PHI:K_I:ZONE[:FAST_LAMBDA_Z:FAST_OMEGA_THETA:E_S[:MEMORYLESS]];...]``
 flies each gain set of the smooth SMC on the episodes of ``auv-coord benchmark
 --episodes 10 --seed 0`` next to ASMC-bl (the goal's reference, on the scenario's own
 config) and prints mean IAE, rudder TV, success and termination, with which goal each
@@ -38,7 +38,9 @@ from baselines import make_policy
 from baselines.smooth import SmoothSMCPolicy, make_teacher
 
 #: (lambda_z, omega_theta, boundary layer [rad/s], k_i [1/s^2], integral zone [m]), and
-#: optionally the schedule's (fast lambda_z, fast omega_theta, e_s [m])
+#: optionally the schedule's (fast lambda_z, fast omega_theta, e_s [m]) and then 1 for
+#: ``SmoothGains.memoryless_reference`` (the filter (26) restarted from the measured
+#: pitch state at every step)
 SETS: tuple[tuple[float, ...], ...] = (
     (0.06, 0.4, 0.5, 0.0, 1.0),     # pid_tv_pareto's (0.06, 0.4), own pitch loop only
     (0.06, 0.4, 0.5, 0.001, 1.0),   # + the PID's integral
@@ -58,6 +60,8 @@ def _policy(core: FleetCore, model: Any, gains: Sequence[float]) -> SmoothSMCPol
     lz, om, bl, ki, zone = gains[:5]
     fast = {} if len(gains) == 5 else {"fast_lambda_z": gains[5], "fast_omega_theta": gains[6],
                                        "schedule_width": gains[7]}
+    if len(gains) == 9:
+        fast["memoryless_reference"] = bool(gains[8])
     return make_teacher(core, (DepthLoopGains(lambda_z=lz, omega_theta=om),
                                SMCGains(boundary_layer=bl),
                                SmoothGains(k_i=ki, integral_zone=zone, **fast)),
@@ -87,7 +91,7 @@ def evaluate(scenarios: Sequence[str] = GOAL_SCENARIOS,
         ref = rows[0]
         print(f"`{name}` ({time.perf_counter() - t0:.0f} s)")
         print("| set (lambda_z, omega_theta, phi, k_i, zone[, fast lambda_z, fast omega_theta, "
-              "e_s]) | IAE [m s] | rudder TV [deg] "
+              "e_s[, memoryless]]) | IAE [m s] | rudder TV [deg] "
               "| success | terminated | goals met |")
         print("|---|---|---|---|---|---|")
         for label, r in zip(["ASMC-bl (reference)", *(", ".join(f"{v:g}" for v in g)
@@ -103,10 +107,11 @@ def evaluate(scenarios: Sequence[str] = GOAL_SCENARIOS,
 
 def _sets(text: str) -> list[tuple[float, ...]]:
     sets = [tuple(float(v) for v in part.split(":")) for part in text.split(";") if part]
-    if not sets or any(len(s) not in (5, 8) for s in sets):
+    if not sets or any(len(s) not in (5, 8, 9) for s in sets) or any(
+            len(s) == 9 and s[8] not in (0.0, 1.0) for s in sets):
         raise argparse.ArgumentTypeError(
             "--sets: expected LAMBDA_Z:OMEGA_THETA:PHI:K_I:ZONE[:FAST_LAMBDA_Z:FAST_OMEGA_THETA"
-            f":E_S][;...], got {text!r}")
+            f":E_S[:MEMORYLESS (0 or 1)]][;...], got {text!r}")
     return sets
 
 

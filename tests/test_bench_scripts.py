@@ -241,3 +241,59 @@ def test_smooth_teacher_rejects_malformed_sets():
     mod = _load("smooth_teacher")
     with pytest.raises(Exception, match="LAMBDA_Z:OMEGA_THETA:PHI:K_I:ZONE"):
         mod._sets("0.06:0.4")
+    with pytest.raises(Exception, match="MEMORYLESS"):
+        mod._sets("0.055:0.33:2:0.002:1:0.1:1:1.2:2")
+    assert mod._sets("0.055:0.33:2:0.002:1:0.1:1:1.2:1")[0][8] == 1.0
+
+
+def test_smooth_teacher_memoryless_reference_loses_paper_uncertain(capsys):
+    """The memoryless teacher (docs/training.md, "Why the clone's rudder is rough"):
+    the same flight as the teacher on the nominal plant, but with +-20 % model error the
+    reference filter's state is what keeps the pitch loop stiff: without it the episodes
+    end (or miss the band)."""
+    mod = _load("smooth_teacher")
+    teacher = mod.SETS[-1]
+    rows = mod.evaluate(["paper", "paper_uncertain"], [teacher, teacher + (1.0,)])
+    paper, unc = rows["paper"], rows["paper_uncertain"]
+    assert paper[2]["iae"] == pytest.approx(paper[1]["iae"], rel=1e-3)
+    assert paper[2]["tv"] == pytest.approx(paper[1]["tv"], rel=1e-2)
+    assert unc[1]["success"] == 1.0 and unc[1]["terminated"] == 0.0
+    assert unc[2]["success"] < 0.5
+    assert "memoryless" in capsys.readouterr().out
+
+
+def test_dagger_oracle_feeds_the_teachers_filter_state(tmp_path, capsys):
+    """benchmarks/dagger_oracle.py (docs/training.md, "Why the clone's rudder is rough"):
+    the student's extra floats are the teacher's theta_d and rate before it acts, and the
+    evaluation flies it beside the teacher on the benchmark's episodes."""
+    pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    import numpy as np
+
+    from auv_coord_env.envs.config import EnvConfig
+    from auv_coord_env.envs.core import FleetCore
+    from auv_coord_env.rl.dagger import DaggerSettings, train_dagger
+    from baselines.smooth import make_teacher
+
+    mod = _load("dagger_oracle")
+    core = FleetCore(EnvConfig.from_kwargs(preset="paper", **mod.FLEET_KEYS), n_worlds=2)
+    teacher = make_teacher(core)
+    teacher.reset()
+    res = core.reset(np.random.default_rng(0))
+    assert np.all(mod.reference_state(teacher, res.obs) == 0.0)
+    for _ in range(20):
+        res = core.step(teacher(res.obs)[..., :1])
+    st = teacher.batch_controller.state
+    np.testing.assert_allclose(mod.reference_state(teacher, res.obs),
+                               np.stack([st.theta_d, st.theta_d_rate], -1) * mod.FEATURE_SCALE)
+    assert np.abs(st.theta_d).max() > 0
+    tiny = DaggerSettings(iterations=1, configs_per_iter=1, worlds=2, episode_duration=2.0,
+                          epochs=1, polish_epochs=0, subsample=4, randomise=False,
+                          teacher="smooth")
+    train_dagger(tiny, tmp_path / "run", features=mod.reference_state, extra_dim=2)
+    table = mod.evaluate(str(tmp_path / "run"), ["paper"], episodes=1)
+    row = table["paper"]
+    assert set(row) == {"oracle_student", "teacher", "asmc_bl"}
+    for r in row.values():
+        assert set(r) == {"iae", "tv", "success", "terminated"} and r["iae"] > 0
+    assert "goals" in capsys.readouterr().out

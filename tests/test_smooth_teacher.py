@@ -125,3 +125,83 @@ def test_dagger_dense_start_keeps_every_step_of_the_transient(tmp_path):
     dense = train_dagger(DaggerSettings(**tiny, dense_start_s=1.0))["iterations"][0]["samples"]
     # 40 steps: every 10th kept (4), or every one of the first 20, then 20 and 30 (22)
     assert (plain, dense) == (4 * 2 * 3, 22 * 2 * 3)
+
+
+def test_memoryless_reference_makes_the_action_a_function_of_the_observation():
+    """With ``memoryless_reference`` (and no integral) a fresh teacher given only this
+    step's observation acts as the one that flew the episode; with the filter (26) kept
+    it does not (its theta_d is state the observation does not carry)."""
+    cfg = EnvConfig.from_kwargs(preset="paper", **FLEET_OBS)
+    depth, smc, smooth = TEACHER
+    for memoryless in (True, False):
+        gains = (depth, smc, dataclasses.replace(smooth, k_i=0.0,
+                                                  memoryless_reference=memoryless))
+        core = FleetCore(cfg, n_worlds=1)
+        flown = make_teacher(core, gains)
+        flown.reset()
+        res = core.reset(np.random.default_rng(0))
+        gaps = []
+        for k in range(120):
+            a = flown(res.obs)
+            if k % 30 == 29:
+                fresh = make_teacher(core, gains)
+                fresh.reset()
+                gaps.append(np.abs(fresh(res.obs) - a).max())
+            res = core.step(a[..., :1])
+        if memoryless:
+            assert max(gaps) < 1e-12
+        else:
+            assert max(gaps) > 1e-3
+
+
+def test_memoryless_reference_must_be_a_bool():
+    with pytest.raises(ValueError, match="memoryless_reference"):
+        SmoothGains(memoryless_reference=1)  # type: ignore[arg-type]
+
+
+def test_dagger_features_hook_widens_the_students_observation(tmp_path):
+    pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from auv_coord_env.rl.dagger import DaggerSettings, train_dagger
+
+    tiny = DaggerSettings(iterations=2, configs_per_iter=1, worlds=2, episode_duration=2.0,
+                          epochs=1, polish_epochs=0, subsample=4, randomise=False,
+                          teacher="smooth")
+    with pytest.raises(ValueError, match="features, extra_dim"):
+        train_dagger(tiny, features=lambda teacher, obs: obs[..., :2])
+    seen = []
+
+    def hook(teacher, obs):
+        seen.append(teacher.batch_controller is not None)
+        return np.zeros(obs.shape[:-1] + (2,))
+
+    train_dagger(tiny, tmp_path / "run", features=hook, extra_dim=2)
+    base = FleetCore(EnvConfig.from_kwargs(preset="paper", **FLEET_OBS), n_worlds=1)
+    model = PPO.load(str(tmp_path / "run" / "model.zip"), device="cpu")
+    assert model.observation_space.shape == (base.layout.obs_dim + 2,)
+    # before the teacher's first call of an episode it has no batched controller
+    assert seen[0] is False and all(seen[1:40])
+
+
+def test_dagger_trains_on_the_lowpass_memory(tmp_path):
+    pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    import yaml
+    from stable_baselines3 import PPO
+
+    from auv_coord_env.envs.task import memory_size
+    from auv_coord_env.rl.dagger import DaggerSettings, train_dagger
+
+    s = DaggerSettings(iterations=1, configs_per_iter=1, worlds=2, episode_duration=2.0,
+                       epochs=1, polish_epochs=0, subsample=4, randomise=False,
+                       teacher="smooth",
+                       base_overrides={"observation_memory": "integral_lowpass"})
+    train_dagger(s, tmp_path / "run")
+    cfg = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert cfg["env_kwargs"]["observation_memory"] == "integral_lowpass"
+    model = PPO.load(str(tmp_path / "run" / "model.zip"), device="cpu")
+    plain = FleetCore(EnvConfig.from_kwargs(preset="paper", **FLEET_OBS), n_worlds=1)
+    extra = memory_size("integral_lowpass") - 1
+    assert model.observation_space.shape == (plain.layout.obs_dim + extra,)

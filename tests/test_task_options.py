@@ -97,12 +97,16 @@ def test_default_reward_has_the_new_terms_at_zero():
     assert np.all(terms["team_depth"] == 0.0) and np.all(terms["rudder_rate"] == 0.0)
 
 
+def _near_the_set_point(memory, n_worlds, backend):
+    """A core that starts near z_d, so that the errors enter the 1 m zone and leave it."""
+    cfg = EnvConfig.from_kwargs(preset="paper", initial_depth_range=[18.5, 21.5],
+                                observation_memory=memory, episode_steps=300)
+    return cfg, FleetCore(cfg, n_worlds=n_worlds, backend=backend)
+
+
 @pytest.mark.parametrize("backend", ["numpy", "auto"])
 def test_integral_memory_is_the_conditional_integral_of_the_true_error(backend):
-    # start near z_d so that the errors enter the 1 m zone and leave it
-    cfg = EnvConfig.from_kwargs(preset="paper", initial_depth_range=[18.5, 21.5],
-                                observation_memory="integral", episode_steps=300)
-    core = FleetCore(cfg, n_worlds=3, backend=backend)
+    cfg, core = _near_the_set_point("integral", 3, backend)
     layout = core.layout
     assert layout.memory == 1 and layout.obs_dim == T.ObservationLayout(
         layout.n_slots, layout.message_dim).obs_dim + 1
@@ -133,15 +137,76 @@ def test_integral_memory_is_the_conditional_integral_of_the_true_error(backend):
     np.testing.assert_array_equal(core.snapshot().obs[..., -1], core.memory)
 
 
-def test_memory_resets_with_the_world_in_the_vector_env():
+@pytest.mark.parametrize("backend", ["numpy", "auto"])
+def test_lowpass_memory_is_the_critically_damped_filter_of_the_true_error(backend):
+    # noise-free: the observed error is the true z_tilde; the filter is checked against
+    # an independent integration of y'' = w^2 (e - y) - 2 w y' (RK4, fine steps)
+    cfg, core = _near_the_set_point("integral_lowpass", 2, backend)
+    layout = core.layout
+    n_f = len(T.LOWPASS_OMEGA)
+    assert layout.memory == 1 + 2 * n_f == T.memory_size("integral_lowpass")
+    assert layout.names[layout.memory_slice] == layout.memory_names
+    assert layout.memory_names[:3] == ("integral", "lowpass0", "lowpass0_rate")
+    assert layout.memory_index == layout.obs_dim - layout.memory
+    res = core.reset(np.random.default_rng(3))
+    assert np.all(res.obs[..., layout.memory_slice] == 0.0)
+    dt, w = cfg.control_dt, T.LOWPASS_OMEGA[0]
+    y = np.zeros((2, 3, 2))
+    rng = np.random.default_rng(4)
+
+    def f(s, e):
+        return np.stack([s[..., 1], w * w * (e - s[..., 0]) - 2 * w * s[..., 1]], -1)
+
+    for _ in range(150):
+        res = core.step(rng.uniform(-0.3, 0.3, (2, 3, 3)))
+        e = res.z_tilde
+        h = dt / 20
+        for _ in range(20):
+            k1 = f(y, e)
+            k2 = f(y + h / 2 * k1, e)
+            k3 = f(y + h / 2 * k2, e)
+            k4 = f(y + h * k3, e)
+            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        got = res.obs[..., layout.memory_index + 1:layout.memory_index + 3]
+        np.testing.assert_allclose(got, y, atol=1e-9)
+    assert np.abs(y[..., 0]).max() > 0.1  # the filter moved
+    # the integral is the same as with the integral-only memory
+    one = FleetCore(cfg.replace(observation_memory="integral"), n_worlds=2, backend=backend)
+    one.reset(np.random.default_rng(3))
+    rng = np.random.default_rng(4)
+    for _ in range(150):
+        r1 = one.step(rng.uniform(-0.3, 0.3, (2, 3, 3)))
+    np.testing.assert_array_equal(r1.obs[..., -1], res.obs[..., layout.memory_index])
+    np.testing.assert_array_equal(r1.obs[..., :-1], res.obs[..., :layout.memory_index])
+
+
+def test_lowpass_step_ignores_a_non_finite_error_and_averages_the_error():
+    state = np.zeros((2, 1, 2))
+    for _ in range(2000):  # a constant error: y -> e, y' -> 0, never past e
+        T.step_lowpass(state, np.array([3.0, -1.0]), 0.05)
+        assert np.all(np.abs(state[..., 0]) <= np.array([[3.0], [1.0]]) + 1e-12)
+    np.testing.assert_allclose(state[..., 0, 0], [3.0, -1.0], atol=1e-9)
+    before = state.copy()
+    T.step_lowpass(state, np.array([np.nan, -1.0]), 0.05)
+    np.testing.assert_array_equal(state[0], before[0])
+    with pytest.raises(ValueError, match=r"memory: must be 0 or 1 \+ 2F"):
+        T.ObservationLayout(3, 0, 2)
+
+
+@pytest.mark.parametrize("memory", ["integral", "integral_lowpass"])
+def test_memory_resets_with_the_world_in_the_vector_env(memory):
     env = FleetVectorEnv(num_envs=3, episode_steps=30, initial_depth_range=[19.0, 21.0],
-                         observation_memory="integral", autoreset_mode="Disabled")
-    mem = lambda o: np.asarray(o).reshape(3, 3, -1)[..., -1]
+                         observation_memory=memory, autoreset_mode="Disabled")
+    n = T.memory_size(memory)
+    mem = lambda o: np.asarray(o).reshape(3, 3, -1)[..., -n:]
     obs, _ = env.reset(seed=0)
     assert np.all(mem(obs) == 0.0)
     for _ in range(29):
         obs, *_ = env.step(np.zeros((3, 3)))
-    assert (mem(obs) != 0.0).sum() >= 6  # (a vehicle outside the 1 m zone holds 0)
+    # (a vehicle outside the 1 m zone holds an integral of 0)
+    assert (mem(obs)[..., 0] != 0.0).sum() >= 6
+    if n > 1:
+        assert np.all(mem(obs)[..., 1:] != 0.0)
     mask = np.array([True, False, True])
     kept = mem(obs)[1].copy()
     obs, _ = env.reset(options={"reset_mask": mask})

@@ -48,6 +48,14 @@ class SmoothGains:
     integral_zone [m], integral_limit [m/s]: as :class:`~.pid.PIDGains`'.
     fast_lambda_z [1/s], fast_omega_theta [rad/s], schedule_width [m]: the gain
     schedule's fast pair and its width e_s; ``schedule_width = 0`` turns it off.
+    memoryless_reference: restart the filter (26) from the measured pitch and pitch rate
+    at every step (``theta_d = theta``, ``theta_dot_d = q``), so that the law is a
+    function of the current observation and the depth integral only: the pitch loop
+    becomes the model inverse of the filter's own dynamics (``theta_ddot = omega^2
+    (theta_f - theta) - 2 omega q``; the surface ``s`` is 0, so the reaching terms drop
+    out).  Why: a teacher whose action depends on an unobserved filter state gives a
+    cloned student labels that disagree on the states the student visits (DAgger,
+    ``docs/training.md``).
     """
 
     k_i: float = 0.0
@@ -56,8 +64,12 @@ class SmoothGains:
     fast_lambda_z: float = 0.1
     fast_omega_theta: float = 1.0
     schedule_width: float = 0.0
+    memoryless_reference: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.memoryless_reference, bool):
+            raise ValueError(f"memoryless_reference: must be a bool, got "
+                             f"{self.memoryless_reference!r}")
         for name in ("k_i", "schedule_width", "integral_zone", "integral_limit",
                      "fast_lambda_z", "fast_omega_theta"):
             v = getattr(self, name)
@@ -86,6 +98,8 @@ class SmoothSlidingModeController(SlidingModeController):
 
     def loop_terms(self, own: OwnMeasurements, inbox: Inbox) -> dict[str, np.ndarray]:
         st, g, sm = self.state, self.depth, self.smooth
+        if sm.memoryless_reference:  # the filter restarted from the vehicle's pitch state
+            st.theta_d, st.theta_d_rate = own.theta.copy(), own.q.copy()
         z_ref, z_ref_rate = coordinated_depth_reference(inbox)  # (15)-(16)
         z_tilde = own.z - z_ref
         lz: float | np.ndarray = g.lambda_z

@@ -181,8 +181,9 @@ class EnvConfig:
     # at the scale depth_band_scale of the settling band)
     reward_model: str = "saturating"
     depth_band_scale: float = 0.2  # [m] the band cost's log scale (the 0.2 m settling band)
-    # "none" or "integral": one more observation float, the agent's integral of its
-    # observed coordinated depth error (conditional integration; task.integrate_memory)
+    # "none", "integral": one more observation float, the agent's integral of its
+    # observed coordinated depth error (conditional integration; task.integrate_memory),
+    # or "integral_lowpass": that and low-passes of the error (task.step_lowpass)
     observation_memory: str = "none"
     max_depth: float = 100.0  # [m] terminate when any z > max_depth
     max_pitch: float = math.radians(45.0)  # [rad] terminate when any |theta| > max_pitch

@@ -74,7 +74,9 @@ from .task import (
     ObservationLayout,
     TaskParams,
     integrate_memory,
+    memory_size,
     observed_depth_error,
+    step_lowpass,
     termination_codes,
     write_rewards,
 )
@@ -160,7 +162,7 @@ class FleetCore:
         else:
             self.slots = SlotTable.from_graph(self.graph, config.n_slots)
         self.layout = ObservationLayout(self.slots.n_slots, config.message_dim,
-                                        int(config.observation_memory == "integral"))
+                                        memory_size(config.observation_memory))
         self.message_dim = M = config.message_dim
         self.action_dim = 1 + M
         self.dt = config.control_dt
@@ -219,8 +221,11 @@ class FleetCore:
         self.rudder = np.zeros((B, N))
         self.message = np.zeros((B, N, M))
         self.steps = np.zeros(B, dtype=np.int64)
-        # the ``integral`` observation memory (B, N) [m s] (task.integrate_memory)
+        # the ``integral`` observation memory (B, N) [m s] (task.integrate_memory) and
+        # the ``integral_lowpass`` filters (B, N, F, 2) [m, m/s] (task.step_lowpass)
         self.memory = np.zeros((B, N)) if self.layout.memory else None
+        n_filters = (self.layout.memory - 1) // 2 if self.layout.memory else 0
+        self.lowpass = np.zeros((B, N, n_filters, 2)) if n_filters else None
         self._initialised = False
         self._action_shape = (B, N, self.action_dim)
         self.fused: FusedStep | None = None
@@ -350,6 +355,8 @@ class FleetCore:
             self.steps[m] = 0
             if self.memory is not None:
                 self.memory[m] = 0.0
+            if self.lowpass is not None:
+                self.lowpass[m] = 0.0
             if self.disturbances is not None:
                 assert streams is not None
                 self.disturbances.reset(streams, (self.n_worlds, self.n_vehicles),
@@ -477,21 +484,28 @@ class FleetCore:
                       rudder_change=(self.rudder - before) / self.rudder_limit)
 
     def _step_memory(self, res: StepResult) -> None:
-        """Advance the ``integral`` memory by the step's observed error; write it into
-        ``res.obs`` (both backends: the kernels leave that column to this)."""
+        """Advance the memory by the step's observed error; write it into ``res.obs``
+        (both backends: the kernels leave those columns to this)."""
         assert self.memory is not None
         with np.errstate(invalid="ignore"):
-            integrate_memory(self.memory, observed_depth_error(self.layout, res.obs), self.dt)
-        res.obs[..., self.layout.memory_index] = self.memory
+            error = observed_depth_error(self.layout, res.obs)
+            integrate_memory(self.memory, error, self.dt)
+            if self.lowpass is not None:
+                step_lowpass(self.lowpass, error, self.dt)
+        self._write_memory(res.obs)
 
     def _write_memory(self, obs: np.ndarray, worlds: np.ndarray | None = None) -> None:
         """Write the current memory into ``obs`` (of all worlds, or of ``worlds``)."""
         if self.memory is None:
             return
+        parts = [self.memory[..., None]]
+        if self.lowpass is not None:
+            parts.append(self.lowpass.reshape(self.lowpass.shape[:2] + (-1,)))
+        values = np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
         if worlds is None:
-            obs[..., self.layout.memory_index] = self.memory
+            obs[..., self.layout.memory_slice] = values
         else:
-            obs[worlds, :, self.layout.memory_index] = self.memory[worlds]
+            obs[worlds, :, self.layout.memory_slice] = values[worlds]
 
     def reset_into(self, result: StepResult, rng: np.random.Generator | None,
                    mask: np.ndarray) -> None:

@@ -28,6 +28,7 @@ from ..control.smc import OwnMeasurements
 from ..dynamics.plant import THETA, Q, U, W, Z
 
 __all__ = [
+    "LOWPASS_OMEGA",
     "MEMORY_LIMIT",
     "MEMORY_ZONE",
     "OBSERVATION_MEMORIES",
@@ -41,8 +42,10 @@ __all__ = [
     "Termination",
     "band_cost",
     "integrate_memory",
+    "memory_size",
     "observed_depth_error",
     "saturating_cost",
+    "step_lowpass",
     "termination_codes",
     "write_rewards",
 ]
@@ -329,8 +332,18 @@ def write_rewards(table: np.ndarray, params: TaskParams, rudder_ratio: np.ndarra
 
 
 # ---------------------------------------------------------------------- memory
-#: Values of the config key ``observation_memory``.
-OBSERVATION_MEMORIES: tuple[str, ...] = ("none", "integral")
+#: Values of the config key ``observation_memory``: none, the integral of the observed
+#: coordinated error, or that integral and low-passed copies of the error
+#: (:data:`LOWPASS_OMEGA`).
+OBSERVATION_MEMORIES: tuple[str, ...] = ("none", "integral", "integral_lowpass")
+#: Bandwidths [rad/s] of the ``integral_lowpass`` memory's filters: critically damped
+#: second-order low-passes of the observed coordinated error, 0 at reset
+#: (:func:`step_lowpass`).  Why: a teacher with a reference filter (the pitch filter
+#: (26) of :mod:`auv_coord_env.control.smooth`) acts on a state the observation does not
+#: carry, so a memoryless clone gets labels that disagree on the states it visits; a
+#: low-pass of the error at the filter's bandwidth tells it how far the reference has
+#: come since the error changed (``docs/training.md``, "Why the clone's rudder is rough").
+LOWPASS_OMEGA: tuple[float, ...] = (0.33,)
 #: Conditional integration of the memory: the integral holds while the observed
 #: coordinated error exceeds this [m] (the PID's ``integral_zone``: far from the set
 #: point integrating only stores overshoot).
@@ -349,6 +362,38 @@ def observed_depth_error(layout: ObservationLayout, obs: np.ndarray) -> np.ndarr
     """
     z_ref, _ = coordinated_depth_reference(layout.inbox(obs))
     return np.asarray(obs[..., OBS_DEPTH]) - z_ref
+
+
+def memory_size(kind: str) -> int:
+    """Number of memory floats in the observation of ``observation_memory = kind``."""
+    if kind not in OBSERVATION_MEMORIES:
+        raise ValueError(f"observation_memory: must be one of {list(OBSERVATION_MEMORIES)}, "
+                         f"got {kind!r}")
+    return {"none": 0, "integral": 1}.get(kind, 1 + 2 * len(LOWPASS_OMEGA))
+
+
+def step_lowpass(state: np.ndarray, error: np.ndarray, dt: float,
+                 omega: tuple[float, ...] = LOWPASS_OMEGA) -> np.ndarray:
+    """One step of the ``integral_lowpass`` memory's filters, in place.
+
+    ``state`` (..., F, 2): per filter f the output y and its rate; ``error`` (...,) the
+    observed coordinated error, held over the step.  Each filter is ``y'' = w^2 (e - y)
+    - 2 w y'`` (``w = omega[f]``), stepped exactly (the discretisation of the filter
+    (26) in :mod:`auv_coord_env.control.smooth`).  Its impulse response ``w^2 t e^(-w t)``
+    is positive with unit area, so y is a weighted average of past errors.  A
+    non-finite error (a diverged world) leaves the state unchanged.
+    """
+    om = np.asarray(omega, dtype=float)
+    e = np.asarray(error, dtype=float)[..., None]
+    ok = np.isfinite(e)
+    e = np.where(ok, e, 0.0)
+    ex = np.exp(-om * dt)
+    d = state[..., 0] - e
+    c1 = state[..., 1] + om * d
+    y = np.where(ok, e + (d + c1 * dt) * ex, state[..., 0])
+    rate = np.where(ok, (c1 - om * (d + c1 * dt)) * ex, state[..., 1])
+    state[..., 0], state[..., 1] = y, rate
+    return state
 
 
 def integrate_memory(memory: np.ndarray, error: np.ndarray, dt: float) -> np.ndarray:
@@ -390,14 +435,19 @@ class ObservationLayout:
     9 + k*S + 5             slot k: neighbour pitch theta_j             rad      (-inf, inf)
     9 + k*S + 6             slot k: neighbour pitch rate q_j            rad/s    (-inf, inf)
     9 + k*S + 7 + m         slot k: message float m of neighbour j      --       [-1, 1]
-    9 + K*S                 integral memory (only with ``memory=1``)    m s      [-50, 50]
+    9 + K*S                 integral memory (only with ``memory >= 1``)  m s     [-50, 50]
+    9 + K*S + 1 + 2f        low-pass f of the error (``memory > 1``)    m        (-inf, inf)
+    9 + K*S + 2 + 2f        its rate                                    m/s      (-inf, inf)
     ======================  ==========================================  =======  ==========
 
     ``S = 7 + M`` is :attr:`slot_dim`, ``obs_dim = 9 + K * S + memory``.  The memory
-    (config key ``observation_memory: integral``, issue 11) is the agent's integral of
-    its observed coordinated depth error (:func:`observed_depth_error`, conditional
-    integration: :func:`integrate_memory`), 0 at reset; it is the last index,
-    :attr:`memory_index`, so every other index is the same with or without it.  Invalid
+    (config key ``observation_memory``, issue 11; :func:`memory_size` floats) is the
+    agent's integral of its observed coordinated depth error (``integral``:
+    :func:`observed_depth_error`, conditional integration: :func:`integrate_memory`)
+    and, with ``integral_lowpass``, the output and rate of each low-pass of that error
+    (:data:`LOWPASS_OMEGA`, :func:`step_lowpass`), all 0 at reset.  The memory comes
+    last (:attr:`memory_slice`; the integral at :attr:`memory_index`), so every other
+    index is the same with or without it.  Invalid
     (padding) slots are all zero.  Slot k of vehicle i always holds the same
     sender (its k-th follower in-neighbour in increasing index order).
     The indices are the module constants ``OBS_*`` and ``SLOT_*``.
@@ -405,7 +455,7 @@ class ObservationLayout:
 
     n_slots: int  # K
     message_dim: int  # M
-    memory: int = 0  # number of memory floats (0, or 1: the integral)
+    memory: int = 0  # number of memory floats (0; 1: the integral; 1 + 2F: and F low-passes)
 
     # own sensors
     DEPTH: ClassVar[int] = OBS_DEPTH
@@ -445,6 +495,9 @@ class ObservationLayout:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
                 raise ValueError(f"{name}: must be an integer >= 0, got {v!r}")
+        if self.memory and self.memory % 2 == 0:
+            raise ValueError(f"memory: must be 0 or 1 + 2F (the integral and F low-passes), "
+                             f"got {self.memory}")
 
     @property
     def slot_dim(self) -> int:
@@ -458,10 +511,17 @@ class ObservationLayout:
 
     @property
     def memory_index(self) -> int:
-        """Index of the ``integral`` memory (the last one); IndexError without memory."""
+        """Index of the ``integral`` memory (the first memory float); IndexError without
+        memory."""
         if not self.memory:
             raise IndexError("memory_index: this layout has no memory (memory=0)")
-        return self.obs_dim - 1
+        return self.obs_dim - self.memory
+
+    @property
+    def memory_slice(self) -> slice:
+        """All memory floats (empty without memory): the integral, then per low-pass
+        its output and rate."""
+        return slice(self.obs_dim - self.memory, self.obs_dim)
 
     @property
     def slots(self) -> slice:
@@ -492,7 +552,14 @@ class ObservationLayout:
         per_slot = self.SLOT_NAMES + tuple(f"message{m}" for m in range(self.message_dim))
         return self.OWN_NAMES + tuple(
             f"slot{k}.{n}" for k in range(self.n_slots) for n in per_slot
-        ) + ("integral",) * self.memory
+        ) + self.memory_names
+
+    @property
+    def memory_names(self) -> tuple[str, ...]:
+        """``("integral", "lowpass0", "lowpass0_rate", ...)``, as many as :attr:`memory`."""
+        filters = tuple(n for f in range((self.memory - 1) // 2)
+                        for n in (f"lowpass{f}", f"lowpass{f}_rate"))
+        return (("integral",) + filters)[:self.memory]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(low, high), each shape (obs_dim,), float64, as in the class table."""
@@ -539,7 +606,7 @@ class ObservationLayout:
             s[..., SLOT_PITCH_RATE] = inbox.pitch_rate
             s[..., SLOT_MESSAGE:] = inbox.message
         if self.memory:
-            obs[..., self.memory_index] = 0.0  # the core writes its integral here
+            obs[..., self.memory_slice] = 0.0  # the core writes its memory here
         if not np.isfinite(obs).all():
             np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
         return obs

@@ -32,7 +32,11 @@ iteration brought the bias under 3e-4 for three seeds (``docs/training.md``).
 
 The teacher is the PID by default (the shipped policy's); ``--teacher smooth`` takes
 the gain-scheduled, message-free SMC of :mod:`baselines.smooth` instead (``teacher`` in
-:class:`DaggerSettings`; ``docs/training.md``, "DAgger with the smooth teacher").
+:class:`DaggerSettings`; ``docs/training.md``, "DAgger with the smooth teacher").  That
+teacher acts on its reference filter's state, which the observation does not carry;
+``--memory integral_lowpass`` gives the student a low-pass of its error as a stand-in,
+and the ``features`` hook of :func:`train_dagger` the teacher's state itself (a
+diagnostic: ``benchmarks/dagger_oracle.py``; "Why the clone's rudder is rough").
 
 Run: ``python -m auv_coord_env.rl.dagger --seed 0 --out runs/dagger_s0`` (options:
 ``--help``).  Writes ``model.zip``, ``config.yaml`` (a :class:`~.config.TrainConfig`
@@ -47,6 +51,7 @@ import json
 import os
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +60,7 @@ import numpy as np
 
 from ..envs.config import OBSERVATION_KEYS, EnvConfig
 from ..envs.core import FleetCore
+from ..envs.task import OBSERVATION_MEMORIES
 from .randomisation import DomainRandomisation
 
 __all__ = ["DaggerSettings", "Student", "train_dagger"]
@@ -96,18 +102,29 @@ class DaggerSettings:
 
 
 class Student:
-    """The student: an SB3 PPO whose actor is trained by regression."""
+    """The student: an SB3 PPO whose actor is trained by regression.
 
-    def __init__(self, config: EnvConfig, settings: DaggerSettings) -> None:
+    ``extra_dim``: floats appended to each observation by a ``features`` hook of
+    :func:`train_dagger` (a diagnostic, e.g. ``benchmarks/dagger_oracle.py``); they
+    enter the extractor as more memory floats.  0 (default): the env's observation.
+    """
+
+    def __init__(self, config: EnvConfig, settings: DaggerSettings, extra_dim: int = 0) -> None:
         import torch
         from stable_baselines3 import PPO
 
+        from ..envs.task import ObservationLayout
         from .set_encoder import SlotSetExtractor
         from .vec_env import SharedPolicyVecEnv
 
         torch.manual_seed(settings.seed)
-        env = SharedPolicyVecEnv(1, config=config)
-        kw = SlotSetExtractor.kwargs_for(env.layout, own_sizes=settings.own_sizes,
+        env: Any = SharedPolicyVecEnv(1, config=config)
+        layout = env.layout
+        if extra_dim:
+            layout = ObservationLayout(layout.n_slots, layout.message_dim,
+                                       layout.memory + extra_dim)
+            env = _spaces_only(layout.obs_dim)
+        kw = SlotSetExtractor.kwargs_for(layout, own_sizes=settings.own_sizes,
                                          slot_sizes=settings.slot_sizes)
         kw["net_arch"] = {"pi": list(settings.net_arch), "vf": list(settings.net_arch)}
         kw["log_std_init"] = -2.0
@@ -167,6 +184,25 @@ class Student:
         return last
 
 
+def _spaces_only(obs_dim: int) -> Any:
+    """A one-env VecEnv with the student's spaces and no dynamics (PPO needs an env to
+    build its policy; the student is never stepped through it)."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    class Spaces(gym.Env):
+        observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+        def reset(self, *, seed: int | None = None, options: dict | None = None) -> Any:
+            return np.zeros(obs_dim, np.float32), {}
+
+        def step(self, action: Any) -> Any:  # pragma: no cover - never stepped
+            raise NotImplementedError("the student's spaces only")
+
+    return DummyVecEnv([Spaces])
+
+
 TEACHERS = ("pid", "smooth")
 
 
@@ -183,8 +219,14 @@ def make_teacher(name: str, core: FleetCore) -> Any:
     raise ValueError(f"teacher: unknown teacher {name!r}; allowed: {list(TEACHERS)}")
 
 
+#: ``features(teacher, obs) -> (..., extra_dim)``: floats appended to the student's
+#: observation, computed before the teacher acts on ``obs``
+Features = Callable[[Any, np.ndarray], np.ndarray]
+
+
 def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerSettings,
-         rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+         rng: np.random.Generator, features: Features | None = None
+         ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """One scenario's worlds under the DAgger mixture: (obs, teacher actions, stats)."""
     W = settings.worlds
     core = FleetCore(cfg, n_worlds=W)
@@ -198,7 +240,9 @@ def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerS
     dense = round(settings.dense_start_s / cfg.control_dt)
     for k in range(steps):
         obs = res.obs
-        ta = np.clip(teacher(obs)[..., :1], -1.0, 1.0)
+        if features is not None:
+            obs = np.concatenate([obs, features(teacher, obs)], axis=-1)
+        ta = np.clip(teacher(res.obs)[..., :1], -1.0, 1.0)
         if (k % settings.subsample == 0 or k < dense) and alive.any():
             xs.append(obs[alive].reshape(-1, obs.shape[-1]))
             ys.append(ta[alive].reshape(-1, 1))
@@ -215,8 +259,16 @@ def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerS
     return np.concatenate(xs), np.concatenate(ys), stats
 
 
-def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dict[str, Any]:
-    """Run DAgger (module docstring); save to ``out`` if given; returns the log."""
+def train_dagger(settings: DaggerSettings, out: str | Path | None = None, *,
+                 features: Features | None = None, extra_dim: int = 0) -> dict[str, Any]:
+    """Run DAgger (module docstring); save to ``out`` if given; returns the log.
+
+    ``features``/``extra_dim``: a hook that appends ``extra_dim`` floats to the
+    student's observation (:class:`Student`; a diagnostic: the saved model then needs
+    the same floats, which the benchmark does not give it).
+    """
+    if (features is None) != (extra_dim == 0):
+        raise ValueError("features, extra_dim: give both (a hook and its width) or neither")
     if settings.teacher not in TEACHERS:
         raise ValueError(f"teacher: unknown teacher {settings.teacher!r}; allowed: "
                          f"{list(TEACHERS)}")
@@ -239,7 +291,7 @@ def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dic
                                   **{k: v for k, v in base.items() if k != "vehicle"},
                                   initial_depths=None,
                                   initial_depth_range=list(dr.initial_depth_range))
-    student = Student(fixed, settings)
+    student = Student(fixed, settings, extra_dim)
     shape = student.model.observation_space.shape
     assert shape is not None
     X = np.empty((0, shape[0]), dtype=np.float32)
@@ -251,7 +303,7 @@ def train_dagger(settings: DaggerSettings, out: str | Path | None = None) -> dic
         stats = []
         for _ in range(settings.configs_per_iter):
             cfg = dr.draw(rng) if settings.randomise else fixed
-            x, y, st = _fly(cfg, None if it == 0 else student, beta, settings, rng)
+            x, y, st = _fly(cfg, None if it == 0 else student, beta, settings, rng, features)
             X = np.concatenate([X, x.astype(np.float32)])
             Y = np.concatenate([Y, y.astype(np.float32)])
             stats.append(st)
@@ -310,8 +362,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:  # pragma: no cover -
     ap.add_argument("--polish-epochs", type=int, default=d.polish_epochs)
     ap.add_argument("--no-randomise", action="store_true",
                     help="ablation: every episode is the paper graph without faults")
-    ap.add_argument("--memory", choices=("none", "integral"), default="integral",
-                    help="ablation: observation_memory")
+    ap.add_argument("--memory", choices=OBSERVATION_MEMORIES, default="integral",
+                    help="observation_memory (none: the ablation; integral_lowpass: for "
+                         "the smooth teacher, docs/training.md)")
     ap.add_argument("--teacher", choices=TEACHERS, default=d.teacher,
                     help="the scripted teacher (docs/training.md)")
     ap.add_argument("--dense-start", type=float, default=d.dense_start_s, metavar="SECONDS",

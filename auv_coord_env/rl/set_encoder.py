@@ -2,7 +2,7 @@
 
 :class:`SlotSetExtractor` splits one agent's observation (the layout of
 :class:`~auv_coord_env.envs.task.ObservationLayout`: own + leader block, K neighbour
-slots of S floats, optionally the ``integral`` memory) into
+slots of S floats, optionally the memory floats) into
 
 * the agent's own features (indices 0-8 and the memory), encoded by an MLP;
 * the K slots, each encoded by one shared per-slot MLP, then pooled over the valid
@@ -19,8 +19,9 @@ controller needs and what keeps the code of a fleet at 5 m and one at 35 m alike
 slot's depth as ``z_j - z_i``; the desired depth as ``z_i - z_d`` where the leader is
 heard (0 otherwise); the own depth itself (absolute, divided by ``depth_scale``) is kept
 for the surface and depth limits.  Every other float is divided by a fixed scale
-(:data:`OWN_SCALES`, :data:`SLOT_SCALES`) so that the inputs are O(1) without
-VecNormalize statistics (which would not transfer between graphs).
+(:data:`OWN_SCALES`, :data:`SLOT_SCALES`, :data:`MEMORY_SCALE`, :data:`LOWPASS_SCALES`)
+so that the inputs are O(1) without VecNormalize statistics (which would not transfer
+between graphs).
 
 Use: ``PPO("MlpPolicy", env, policy_kwargs={"features_extractor_class":
 SlotSetExtractor, "features_extractor_kwargs": {"n_slots": K, "message_dim": M,
@@ -57,6 +58,9 @@ OWN_SCALES = (20.0, 0.1, 0.05, 0.2, 2.0, 1.0, 1.0, 5.0, 0.2)
 SLOT_SCALES = (1.0, 1.0, 1.0, 5.0, 0.2, 0.1, 0.05)
 #: Divisor of the ``integral`` memory [m s].
 MEMORY_SCALE = 10.0
+#: Divisors of each low-pass of the ``integral_lowpass`` memory: output [m], rate [m/s]
+#: (the coordinated error's own scales, as z_d's above).
+LOWPASS_SCALES = (5.0, 0.2)
 
 
 def _mlp(n_in: int, sizes: tuple[int, ...], act: type[nn.Module]) -> nn.Sequential:
@@ -75,7 +79,7 @@ class SlotSetExtractor(BaseFeaturesExtractor):
     observation_space
         The per-agent Box of length ``9 + K * (7 + M) + memory``.
     n_slots, message_dim, memory
-        K, M and the memory flag of the env's layout (``n_slots`` fixed by the config
+        K, M and the number of memory floats of the env's layout (``n_slots`` fixed by the config
         key of that name, so that every graph the policy meets has the same K).
     own_sizes, slot_sizes
         Hidden sizes of the own and per-slot MLPs (the last is the code size).
@@ -112,7 +116,8 @@ class SlotSetExtractor(BaseFeaturesExtractor):
         n_slot = layout.slot_dim - 1  # the valid flag is the mask, not an input
         self.own_net = _mlp(n_own, own_sizes, acts[activation])
         self.slot_net = _mlp(n_slot, slot_sizes, acts[activation])
-        own_scale = list(OWN_SCALES) + [MEMORY_SCALE] * layout.memory
+        own_scale = list(OWN_SCALES) + ([MEMORY_SCALE] + list(LOWPASS_SCALES)
+                                         * ((layout.memory - 1) // 2))[:layout.memory]
         slot_scale = list(SLOT_SCALES[1:]) + [1.0] * layout.message_dim
         self.register_buffer("own_scale", torch.tensor(own_scale, dtype=torch.float32))
         self.register_buffer("slot_scale", torch.tensor(slot_scale, dtype=torch.float32))
