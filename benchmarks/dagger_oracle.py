@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from fleet_eval import GOAL_SCENARIOS, means_on_benchmark_episodes
 
+from auv_coord_env.envs.config import OBSERVATION_KEYS
 from auv_coord_env.envs.core import FleetCore
 from auv_coord_env.experiments.benchmark import resolve_scenario
 from auv_coord_env.rl.dagger import DaggerSettings, train_dagger
@@ -40,8 +41,6 @@ from baselines.smooth import make_teacher
 #: which it divides by (5, 0.2) (``set_encoder.LOWPASS_SCALES``): these factors make
 #: them theta_d / 0.1 rad and rate / 0.05 rad/s, the own pitch's scales
 FEATURE_SCALE = np.array([5.0 / 0.1, 0.2 / 0.05])
-#: the observation keys of the fleet policy (``baselines/models/ppo_fleet/config.yaml``)
-FLEET_KEYS = {"n_slots": 3, "message_dim": 0, "observation_memory": "integral"}
 
 
 def reference_state(teacher: Any, obs: np.ndarray) -> np.ndarray:
@@ -74,10 +73,13 @@ def evaluate(run: str, scenarios: Sequence[str] = GOAL_SCENARIOS, episodes: int 
              seed: int = 0) -> dict[str, dict[str, dict[str, float]]]:
     """Per scenario: the oracle student's, the teacher's and ASMC-bl's means."""
     student = LearnedPolicy.load(run)
+    assert student.config is not None  # train_dagger writes config.yaml
+    # the observation keys the run was trained with (n_slots, message_dim, memory)
+    keys = {k: student.config.env_kwargs[k] for k in OBSERVATION_KEYS}
     out: dict[str, dict[str, dict[str, float]]] = {}
     for name in scenarios:
         t0 = time.perf_counter()
-        cfg = resolve_scenario(name).config.replace(**FLEET_KEYS)
+        cfg = resolve_scenario(name).config.replace(**keys)
 
         def reference(core: FleetCore, model: Any) -> list:
             return [make_policy("asmc-bl", core, **({} if model is None else {"model": model}))]

@@ -276,7 +276,8 @@ def test_dagger_oracle_feeds_the_teachers_filter_state(tmp_path, capsys):
     from baselines.smooth import make_teacher
 
     mod = _load("dagger_oracle")
-    core = FleetCore(EnvConfig.from_kwargs(preset="paper", **mod.FLEET_KEYS), n_worlds=2)
+    core = FleetCore(EnvConfig.from_kwargs(preset="paper", n_slots=3, message_dim=0,
+                                           observation_memory="integral"), n_worlds=2)
     teacher = make_teacher(core)
     teacher.reset()
     res = core.reset(np.random.default_rng(0))

@@ -20,7 +20,7 @@ from auv_coord_env.control import (
     encode_message,
     paper_adaptation_signal,
 )
-from auv_coord_env.control.smc import GroupedSlidingModeController, _critically_damped_step
+from auv_coord_env.control.smc import GroupedSlidingModeController, critically_damped_step
 from auv_coord_env.dynamics import PAPER_AUV
 from auv_coord_env.graph import chain, figure1, random_spanning_tree, star
 
@@ -169,7 +169,7 @@ def test_reference_filter_step_is_exact():
     # Closed form of (26) against a fine RK4 integration of the same ODE.
     om, dt, target = 0.5, 0.7, 0.2
     x, v = -0.1, 0.05
-    xe, ve = _critically_damped_step(np.array(x), np.array(v), target, om, dt)
+    xe, ve = critically_damped_step(np.array(x), np.array(v), target, om, dt)
     n = 20000
     h = dt / n
 

@@ -12,7 +12,7 @@ from auv_coord_env.control.smc import (
     DepthLoopGains,
     SlidingModeController,
     SMCGains,
-    _critically_damped_step,
+    critically_damped_step,
 )
 from auv_coord_env.control.smooth import SmoothGains, SmoothSlidingModeController
 from auv_coord_env.dynamics import PAPER_AUV
@@ -38,7 +38,7 @@ def test_the_filter_step_with_a_scalar_omega_is_the_smcs():
     st = ctrl.state
     st.theta_d, st.theta_d_rate = rng.normal(size=(2, 3)), rng.normal(size=(2, 3))
     ctrl._om, ctrl._theta_f = 0.5, rng.normal(size=(2, 3))
-    want = _critically_damped_step(st.theta_d, st.theta_d_rate, ctrl._theta_f, 0.5, 0.05)
+    want = critically_damped_step(st.theta_d, st.theta_d_rate, ctrl._theta_f, 0.5, 0.05)
     ctrl._advance_filter(np.zeros((2, 3)), 0.05)
     np.testing.assert_allclose(st.theta_d, want[0], rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(st.theta_d_rate, want[1], rtol=1e-12, atol=1e-15)

@@ -79,6 +79,7 @@ __all__ = [
     "OwnMeasurements",
     "SMCGains",
     "SlidingModeController",
+    "critically_damped_step",
     "decode_message",
     "encode_message",
     "paper_adaptation_signal",
@@ -346,7 +347,7 @@ class SlidingModeController:
         # theta_f (its input is sampled at the control instant, like the rudder).
         st, om = self.state, self.depth.omega_theta
         theta_f = st.theta_d + (theta_d_acc + 2.0 * om * st.theta_d_rate) / (om * om)
-        st.theta_d, st.theta_d_rate = _critically_damped_step(
+        st.theta_d, st.theta_d_rate = critically_damped_step(
             st.theta_d, st.theta_d_rate, theta_f, om, dt
         )
 
@@ -708,11 +709,13 @@ def paper_adaptation_signal(s: np.ndarray, follower_laplacian: np.ndarray) -> np
     return sol.T.reshape(s.shape)
 
 
-def _critically_damped_step(
-    x: np.ndarray, v: np.ndarray, target: np.ndarray, om: float, dt: float
+def critically_damped_step(
+    x: np.ndarray, v: np.ndarray, target: np.ndarray, om: float | np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Exact step of x'' = om^2 (target - x) - 2 om x' with target held for dt."""
-    ex = math.exp(-om * dt)
+    """Exact step of x'' = om^2 (target - x) - 2 om x' with target held for dt: the
+    reference filter (26).  ``om`` a scalar or an array broadcast with ``x`` (one
+    bandwidth per vehicle or per filter)."""
+    ex = math.exp(-om * dt) if np.ndim(om) == 0 else np.exp(-np.asarray(om) * dt)
     d = x - target
     # d(t) = (d0 + (v0 + om d0) t) e^{-om t}
     c1 = v + om * d

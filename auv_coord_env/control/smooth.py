@@ -35,6 +35,7 @@ from .smc import (
     OwnMeasurements,
     SlidingModeController,
     SMCGains,
+    critically_damped_step,
 )
 
 __all__ = ["SmoothGains", "SmoothSlidingModeController"]
@@ -123,12 +124,9 @@ class SmoothSlidingModeController(SlidingModeController):
 
     def _advance_filter(self, theta_d_acc: np.ndarray, dt: float) -> None:
         # the exact step of (26) under the held theta_f, each vehicle with its omega_theta
-        st, om = self.state, self._om
-        ex = np.exp(-om * dt)
-        d = st.theta_d - self._theta_f
-        c1 = st.theta_d_rate + om * d
-        st.theta_d = self._theta_f + (d + c1 * dt) * ex
-        st.theta_d_rate = (c1 - om * (d + c1 * dt)) * ex
+        st = self.state
+        st.theta_d, st.theta_d_rate = critically_damped_step(
+            st.theta_d, st.theta_d_rate, self._theta_f, self._om, dt)
 
     def compute(self, own: OwnMeasurements, inbox: Inbox, dt: float, *,
                 sigma: np.ndarray | None = None) -> ControlTerms:

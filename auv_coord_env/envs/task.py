@@ -24,7 +24,7 @@ import numpy as np
 
 from ..comms import Inbox
 from ..control.depth_loop import coordinated_depth_reference
-from ..control.smc import OwnMeasurements
+from ..control.smc import OwnMeasurements, critically_damped_step
 from ..dynamics.plant import THETA, Q, U, W, Z
 
 __all__ = [
@@ -378,21 +378,17 @@ def step_lowpass(state: np.ndarray, error: np.ndarray, dt: float,
 
     ``state`` (..., F, 2): per filter f the output y and its rate; ``error`` (...,) the
     observed coordinated error, held over the step.  Each filter is ``y'' = w^2 (e - y)
-    - 2 w y'`` (``w = omega[f]``), stepped exactly (the discretisation of the filter
-    (26) in :mod:`auv_coord_env.control.smooth`).  Its impulse response ``w^2 t e^(-w t)``
-    is positive with unit area, so y is a weighted average of past errors.  A
-    non-finite error (a diverged world) leaves the state unchanged.
+    - 2 w y'`` (``w = omega[f]``), stepped exactly as the filter (26)
+    (:func:`~auv_coord_env.control.smc.critically_damped_step`).  Its impulse response
+    ``w^2 t e^(-w t)`` is positive with unit area, so y is a weighted average of past
+    errors.  A non-finite error (a diverged world) leaves the state unchanged.
     """
-    om = np.asarray(omega, dtype=float)
     e = np.asarray(error, dtype=float)[..., None]
     ok = np.isfinite(e)
-    e = np.where(ok, e, 0.0)
-    ex = np.exp(-om * dt)
-    d = state[..., 0] - e
-    c1 = state[..., 1] + om * d
-    y = np.where(ok, e + (d + c1 * dt) * ex, state[..., 0])
-    rate = np.where(ok, (c1 - om * (d + c1 * dt)) * ex, state[..., 1])
-    state[..., 0], state[..., 1] = y, rate
+    y, rate = critically_damped_step(state[..., 0], state[..., 1], np.where(ok, e, 0.0),
+                                     np.asarray(omega, dtype=float), dt)
+    state[..., 0] = np.where(ok, y, state[..., 0])
+    state[..., 1] = np.where(ok, rate, state[..., 1])
     return state
 
 
