@@ -19,7 +19,7 @@ ROB_POLICIES    ?= $(BENCH_POLICIES)
 ROB_SCENARIOS   ?= paper
 ROB_EPISODES    ?= 10
 # the learned policies the benchmark flies beside the scripted ones (space-separated)
-PPO_MODELS      ?= baselines/models/ppo_fleet baselines/models/ppo_paper
+PPO_MODELS      ?= baselines/models/ppo_fleet baselines/models/ppo_fleet_pid baselines/models/ppo_paper
 
 .PHONY: main test test-slow reproduce lint clean rl benchmark robustness bench distributed \
 	test-distributed-pinned figures interop test-gym-floor

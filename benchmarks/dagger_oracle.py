@@ -34,13 +34,9 @@ from auv_coord_env.envs.core import FleetCore
 from auv_coord_env.experiments.benchmark import resolve_scenario
 from auv_coord_env.rl.dagger import DaggerSettings, train_dagger
 from auv_coord_env.rl.policy import LearnedPolicy
+from auv_coord_env.rl.reference_memory import FEATURE_SCALE  # the shipped memory's scales
 from baselines import make_policy
 from baselines.smooth import make_teacher
-
-#: theta_d [rad] and its rate [rad/s] enter the extractor as two more memory floats,
-#: which it divides by (5, 0.2) (``set_encoder.LOWPASS_SCALES``): these factors make
-#: them theta_d / 0.1 rad and rate / 0.05 rad/s, the own pitch's scales
-FEATURE_SCALE = np.array([5.0 / 0.1, 0.2 / 0.05])
 
 
 def reference_state(teacher: Any, obs: np.ndarray) -> np.ndarray:

@@ -98,25 +98,50 @@ def test_the_shipped_fleet_policy_flies_every_shipped_scenario(fleet, name):
         assert np.isfinite(e.depth).all()
 
 
+def test_the_shipped_fleet_policy_carries_the_reference_memory_and_a_smooth_rudder(fleet):
+    """``ppo_fleet`` is the smooth teacher's clone with the reference-filter memory
+    (rl/reference_memory.py): on the first 60 s of two ``paper`` episodes (most of an
+    episode's rudder movement) its rudder TV is in ASMC-bl's class (under twice its)
+    and under a tenth of the PID clone's (``ppo_fleet_pid``).  The full goal (mean TV
+    over the benchmark's 10 episodes <= ASMC-bl's) is the slow test below."""
+    from auv_coord_env.rl.reference_memory import ReferenceMemory
+
+    assert fleet._learned.memory == ReferenceMemory(dt=0.05)
+    sc = resolve_scenario("paper").with_duration(60.0)
+
+    def tv(spec):
+        return [np.degrees(np.abs(np.diff(e.rudder, axis=0)).sum())
+                for e in run_episodes(spec, sc, 2)]
+
+    mine = tv(fleet)
+    pid_clone = tv(resolve_policy(f"ppo:{FLEET.parent / 'ppo_fleet_pid'}"))
+    asmc = tv(resolve_policy("asmc-bl"))
+    for a, b, c in zip(mine, pid_clone, asmc):
+        assert a < 0.1 * b and a < 2.0 * c, (a, b, c)
+
+
 @pytest.mark.slow
-def test_the_shipped_fleet_policy_on_the_goal_scenarios():
+@pytest.mark.parametrize("model", ["ppo_fleet", "ppo_fleet_pid"])
+def test_the_shipped_fleet_policies_on_the_goal_scenarios(model):
     """The goals measured in docs/training.md (``auv-coord benchmark --episodes 10
     --seed 0``): no termination anywhere, success >= 95 % and depth IAE <= ASMC-bl's on
-    every scenario; rudder TV <= ASMC-bl's on the four noisy ones (the two noise-free ones
-    miss it, docs/training.md)."""
+    every scenario; rudder TV <= ASMC-bl's on every scenario for ``ppo_fleet`` (the
+    smooth teacher's clone), on the four noisy ones only for ``ppo_fleet_pid`` (the PID's
+    clone has the PID's rudder on the noise-free ones, docs/training.md)."""
     from auv_coord_env.experiments.benchmark import run_benchmark
 
+    path = FLEET.parent / model
     scenarios = ("paper", "paper_uncertain", "paper_faults", "chain5_faults",
                  "random_tree10_faults", "cycles20_faults")
-    res = run_benchmark(f"asmc-bl,ppo:{FLEET}", scenarios, episodes=10, seed=0)
+    res = run_benchmark(f"asmc-bl,ppo:{path}", scenarios, episodes=10, seed=0)
     for sc in scenarios:
         rows = {p: [r for r in res.rows if r["scenario"] == sc and r["policy"] == p]
-                for p in ("asmc-bl", f"ppo:{FLEET}")}
-        mine, ref = rows[f"ppo:{FLEET}"], rows["asmc-bl"]
+                for p in ("asmc-bl", f"ppo:{path}")}
+        mine, ref = rows[f"ppo:{path}"], rows["asmc-bl"]
         assert len(mine) == 10 and not any(r["terminated"] for r in mine), sc
         assert np.mean([r["depth_iae_m_s"] for r in mine]) <= \
             np.mean([r["depth_iae_m_s"] for r in ref]), sc
         assert np.mean([r["success"] for r in mine]) >= 0.95, sc
-        if sc not in ("paper", "paper_uncertain"):
+        if model == "ppo_fleet" or sc not in ("paper", "paper_uncertain"):
             assert np.mean([r["rudder_total_variation_deg"] for r in mine]) <= \
                 np.mean([r["rudder_total_variation_deg"] for r in ref]), sc

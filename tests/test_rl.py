@@ -377,16 +377,19 @@ def test_shipped_model_acts_on_the_paper_env():
                                rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ["ppo_paper", "ppo_paper_faults", "ppo_fleet"])
+@pytest.mark.parametrize("name", ["ppo_paper", "ppo_paper_faults", "ppo_fleet",
+                                  "ppo_fleet_pid"])
 def test_the_mean_action_shortcut_is_predict_bit_for_bit(name):
     """LearnedPolicy skips SB3's predict wrapper for Gaussian actors; the actions are
     predict's own, bit for bit, on observations far outside the training range too."""
     pol = LearnedPolicy.load(SHIPPED.parent / name)
     assert pol._mean_action is not None
     obs = np.random.default_rng(3).standard_normal((7, 4, pol.obs_dim)) * 5.0
+    pol.reset()  # the same memory state for both calls (a recurrent policy's)
     fast = pol(obs)
     shortcut, pol._mean_action = pol._mean_action, None
     try:
+        pol.reset()
         np.testing.assert_array_equal(fast, pol(obs))
     finally:
         pol._mean_action = shortcut

@@ -122,6 +122,12 @@ class SmoothSlidingModeController(SlidingModeController):
         return {"z_tilde": z_tilde, "theta_f": theta_f, "theta_d_acc": theta_d_acc, "e": e,
                 "e_rate": e_rate, "s": s, "xi": s, "y": y}
 
+    def last_filter_command(self) -> tuple[np.ndarray, np.ndarray]:
+        """The input of the filter (26) at the last step: (theta_f [rad], omega_theta
+        [rad/s]), each of the batch's shape (omega blended per vehicle by the schedule)."""
+        theta_f = self._theta_f.copy()
+        return theta_f, np.broadcast_to(np.asarray(self._om, float), theta_f.shape).copy()
+
     def _advance_filter(self, theta_d_acc: np.ndarray, dt: float) -> None:
         # the exact step of (26) under the held theta_f, each vehicle with its omega_theta
         st = self.state

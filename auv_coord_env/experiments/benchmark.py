@@ -361,6 +361,12 @@ def _bind_learned(spec: PolicySpec, core: FleetCore, scenario: BenchmarkScenario
     pol = spec._learned
     N = core.n_vehicles
     od, ad = core.obs_dim, core.action_dim
+    memory = getattr(pol, "memory", None)
+    if memory is not None and not math.isclose(memory.dt, core.config.control_dt):
+        # the policy's memory (rl/reference_memory.py) steps at the period it was trained at
+        raise NotApplicable(f"{spec.name} on {scenario.name}: its memory steps every "
+                            f"{memory.dt:g} s, the scenario's control_dt is "
+                            f"{core.config.control_dt:g} s")
     if (pol.obs_dim, pol.act_dim) == (od, ad):  # one shared network per agent
         return BoundPolicy(pol, pol.reset)
     if (pol.obs_dim, pol.act_dim) == (N * od, N * ad):  # centralised (FleetDepthControl-v0)

@@ -102,6 +102,8 @@ class TrainConfig:
     env_kwargs: dict[str, Any] = field(default_factory=dict)  # EnvConfig keys
     policy_kwargs: dict[str, Any] = field(default_factory=dict)  # plain (activation_fn a name)
     hyperparams: dict[str, Any] = field(default_factory=dict)  # algorithm keywords, plain
+    #: the policy's own memory (``rl/reference_memory.py``'s ``to_dict``), None: memoryless
+    policy_memory: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return copy.deepcopy(dataclasses.asdict(self))

@@ -37,6 +37,11 @@ teacher acts on its reference filter's state, which the observation does not car
 ``--memory integral_lowpass`` gives the student a low-pass of its error as a stand-in,
 and the ``features`` hook of :func:`train_dagger` the teacher's state itself (a
 diagnostic: ``benchmarks/dagger_oracle.py``; "Why the clone's rudder is rough").
+``--student-memory reference_filter`` makes the student recurrent: it carries a filter
+(26) of its own (:mod:`.reference_memory`), driven by two more outputs (the filter's
+input theta_f and bandwidth omega) that are fitted to the teacher's; before the teacher
+labels a step its filter is set to the student's memory, so every label is a function
+of what the student sees ("A student that carries the filter").
 
 Run: ``python -m auv_coord_env.rl.dagger --seed 0 --out runs/dagger_s0`` (options:
 ``--help``).  Writes ``model.zip``, ``config.yaml`` (a :class:`~.config.TrainConfig`
@@ -62,6 +67,7 @@ from ..envs.config import OBSERVATION_KEYS, EnvConfig
 from ..envs.core import FleetCore
 from ..envs.task import OBSERVATION_MEMORIES
 from .randomisation import DomainRandomisation
+from .reference_memory import COMMAND_DIM, KIND, STATE_DIM, ReferenceMemory
 
 __all__ = ["DaggerSettings", "Student", "train_dagger"]
 
@@ -98,6 +104,10 @@ class DaggerSettings:
     #: steps but, for a smooth teacher, most of its rudder movement (0: off; tried with
     #: the smooth teacher in docs/training.md, it did not make the clone smooth)
     dense_start_s: float = 0.0
+    #: "none", or "reference_filter": the student carries the reference filter (26) as
+    #: its own memory, driven by two more outputs (:mod:`.reference_memory`; needs the
+    #: smooth teacher, whose filter state is set to the student's memory before it labels)
+    student_memory: str = "none"
     base_overrides: dict[str, Any] = field(default_factory=dict)
 
 
@@ -109,7 +119,8 @@ class Student:
     enter the extractor as more memory floats.  0 (default): the env's observation.
     """
 
-    def __init__(self, config: EnvConfig, settings: DaggerSettings, extra_dim: int = 0) -> None:
+    def __init__(self, config: EnvConfig, settings: DaggerSettings, extra_dim: int = 0,
+                 act_dim: int = 1) -> None:
         import torch
         from stable_baselines3 import PPO
 
@@ -119,13 +130,12 @@ class Student:
 
         torch.manual_seed(settings.seed)
         env: Any = SharedPolicyVecEnv(1, config=config)
-        layout = env.layout
-        if extra_dim:
-            layout = ObservationLayout(layout.n_slots, layout.message_dim,
-                                       layout.memory + extra_dim)
-            env = _spaces_only(layout.obs_dim)
+        layout: ObservationLayout = env.layout
+        if extra_dim or act_dim != 1:
+            env = _spaces_only(layout.obs_dim + extra_dim, act_dim)
         kw = SlotSetExtractor.kwargs_for(layout, own_sizes=settings.own_sizes,
-                                         slot_sizes=settings.slot_sizes)
+                                         slot_sizes=settings.slot_sizes,
+                                         **({"extra_memory": extra_dim} if extra_dim else {}))
         kw["net_arch"] = {"pi": list(settings.net_arch), "vf": list(settings.net_arch)}
         kw["log_std_init"] = -2.0
         self.model = PPO("MlpPolicy", env, policy_kwargs=kw, seed=settings.seed,
@@ -145,12 +155,12 @@ class Student:
         return p.action_net(p.mlp_extractor.forward_actor(features))
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Actions (..., 1) of observations (..., obs_dim), clipped to [-1, 1]."""
+        """Outputs (..., act_dim) of observations (..., obs_dim), clipped to [-1, 1]."""
         t = self.torch
         with t.no_grad():
             x = t.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=t.float32)
             a = self.mean(x).numpy().astype(np.float64)
-        return np.clip(a, -1.0, 1.0).reshape(obs.shape[:-1] + (1,))
+        return np.clip(a, -1.0, 1.0).reshape(obs.shape[:-1] + (a.shape[-1],))
 
     def fit(self, obs: np.ndarray, target: np.ndarray, epochs: int, batch_size: int,
             rng: np.random.Generator, lr: tuple[float, float] | None = None) -> float:
@@ -184,7 +194,7 @@ class Student:
         return last
 
 
-def _spaces_only(obs_dim: int) -> Any:
+def _spaces_only(obs_dim: int, act_dim: int = 1) -> Any:
     """A one-env VecEnv with the student's spaces and no dynamics (PPO needs an env to
     build its policy; the student is never stepped through it)."""
     import gymnasium as gym
@@ -192,7 +202,7 @@ def _spaces_only(obs_dim: int) -> Any:
 
     class Spaces(gym.Env):
         observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
-        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
 
         def reset(self, *, seed: int | None = None, options: dict | None = None) -> Any:
             return np.zeros(obs_dim, np.float32), {}
@@ -227,7 +237,16 @@ Features = Callable[[Any, np.ndarray], np.ndarray]
 def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerSettings,
          rng: np.random.Generator, features: Features | None = None
          ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """One scenario's worlds under the DAgger mixture: (obs, teacher actions, stats)."""
+    """One scenario's worlds under the DAgger mixture: (obs, teacher labels, stats).
+
+    With ``settings.student_memory == "reference_filter"`` each vehicle carries a
+    :class:`~.reference_memory.ReferenceMemory` state: the student sees it after the
+    observation; the teacher's filter is set to it before the teacher acts (so the
+    teacher's rudder is a function of what the student sees), and the labels are the
+    teacher's rudder and its filter input (theta_f, omega), encoded.  The state then
+    steps with the acting policy's command: the teacher's in the teacher's worlds, the
+    student's own outputs in the others.
+    """
     W = settings.worlds
     core = FleetCore(cfg, n_worlds=W)
     teacher = make_teacher(settings.teacher, core)
@@ -235,6 +254,8 @@ def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerS
     res = core.reset(rng)
     use_teacher = rng.random(W) < beta if student is not None else np.ones(W, dtype=bool)
     alive = np.ones(W, dtype=bool)
+    memory = _memory(settings, cfg)
+    state = None if memory is None else memory.initial_state(res.obs.shape[:-1])
     xs, ys = [], []
     steps = core.episode_steps
     dense = round(settings.dense_start_s / cfg.control_dt)
@@ -242,14 +263,32 @@ def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerS
         obs = res.obs
         if features is not None:
             obs = np.concatenate([obs, features(teacher, obs)], axis=-1)
+        if memory is not None and state is not None:
+            obs = np.concatenate([obs, memory.features(state)], axis=-1)
+            ctrl = teacher.batch_controller
+            if ctrl is not None:  # the teacher acts from the student's reference state
+                ctrl.state.theta_d = state[..., 0].copy()
+                ctrl.state.theta_d_rate = state[..., 1].copy()
         ta = np.clip(teacher(res.obs)[..., :1], -1.0, 1.0)
+        label = ta
+        if memory is not None and state is not None:
+            ctrl = teacher.batch_controller
+            label = np.concatenate([ta, memory.encode_command(*ctrl.last_filter_command())],
+                                   axis=-1)
+            teacher_next = np.stack([ctrl.state.theta_d, ctrl.state.theta_d_rate], axis=-1)
         if (k % settings.subsample == 0 or k < dense) and alive.any():
             xs.append(obs[alive].reshape(-1, obs.shape[-1]))
-            ys.append(ta[alive].reshape(-1, 1))
+            ys.append(label[alive].reshape(-1, label.shape[-1]))
         if use_teacher.all() or student is None:
             a = ta
+            if memory is not None:
+                state = teacher_next
         else:
-            a = np.where(use_teacher[:, None, None], ta, student.act(obs))
+            out = student.act(obs)
+            a = np.where(use_teacher[:, None, None], ta, out[..., :1])
+            if memory is not None and state is not None:
+                own = memory.step(state, *memory.decode_command(out[..., 1:]))
+                state = np.where(use_teacher[:, None, None], teacher_next, own)
         res = core.step(a)
         alive &= ~res.terminated
         if not alive.any():
@@ -257,6 +296,14 @@ def _fly(cfg: EnvConfig, student: Student | None, beta: float, settings: DaggerS
     stats = {"n_vehicles": cfg.n_vehicles, "terminated_worlds": int((~alive).sum()),
              "student_worlds": int((~use_teacher).sum())}
     return np.concatenate(xs), np.concatenate(ys), stats
+
+
+STUDENT_MEMORIES = ("none", KIND)
+
+
+def _memory(settings: DaggerSettings, cfg: EnvConfig) -> ReferenceMemory | None:
+    """The student's memory of ``settings`` (None: none) at the config's control period."""
+    return ReferenceMemory(dt=cfg.control_dt) if settings.student_memory == KIND else None
 
 
 def train_dagger(settings: DaggerSettings, out: str | Path | None = None, *,
@@ -276,6 +323,16 @@ def train_dagger(settings: DaggerSettings, out: str | Path | None = None, *,
             and 0 <= settings.dense_start_s < float("inf")):
         raise ValueError(f"dense_start_s: must be a finite time >= 0 s, got "
                          f"{settings.dense_start_s!r}")
+    if settings.student_memory not in STUDENT_MEMORIES:
+        raise ValueError(f"student_memory: unknown memory {settings.student_memory!r}; "
+                         f"allowed: {list(STUDENT_MEMORIES)}")
+    with_memory = settings.student_memory == KIND
+    if with_memory and settings.teacher != "smooth":
+        raise ValueError(f"student_memory: {KIND!r} needs teacher 'smooth' (the teacher "
+                         f"whose reference filter it is), got teacher {settings.teacher!r}")
+    if with_memory and features is not None:
+        raise ValueError(f"features: not with student_memory {KIND!r} (the saved policy "
+                         "would need both)")
     import torch
 
     torch.set_num_threads(1)
@@ -291,11 +348,15 @@ def train_dagger(settings: DaggerSettings, out: str | Path | None = None, *,
                                   **{k: v for k, v in base.items() if k != "vehicle"},
                                   initial_depths=None,
                                   initial_depth_range=list(dr.initial_depth_range))
-    student = Student(fixed, settings, extra_dim)
+    if with_memory:
+        student = Student(fixed, settings, STATE_DIM, 1 + COMMAND_DIM)
+    else:
+        student = Student(fixed, settings, extra_dim)
     shape = student.model.observation_space.shape
-    assert shape is not None
+    act_shape = student.model.action_space.shape
+    assert shape is not None and act_shape is not None
     X = np.empty((0, shape[0]), dtype=np.float32)
-    Y = np.empty((0, 1), dtype=np.float32)
+    Y = np.empty((0, act_shape[0]), dtype=np.float32)
     log: dict[str, Any] = {"settings": asdict(settings), "iterations": []}
     for it in range(settings.iterations):
         t0 = time.perf_counter()
@@ -343,8 +404,11 @@ def save(student: Student, config: EnvConfig, settings: DaggerSettings, log: dic
     student.model.save(out / "model.zip")
     env_kwargs = {k: getattr(config, k) for k in OBSERVATION_KEYS}
     # n_timesteps 0: no RL step was taken (the actor is imitation-learned)
-    train_cfg = {"algo": "ppo", "env": "auv_coord_v0", "n_timesteps": 0, "normalize": None,
-                 "env_kwargs": env_kwargs}
+    train_cfg: dict[str, Any] = {"algo": "ppo", "env": "auv_coord_v0", "n_timesteps": 0,
+                                 "normalize": None, "env_kwargs": env_kwargs}
+    memory = _memory(settings, config)
+    if memory is not None:  # LearnedPolicy carries the memory (rl/reference_memory.py)
+        train_cfg["policy_memory"] = memory.to_dict()
     (out / "config.yaml").write_text(yaml.safe_dump(train_cfg, sort_keys=False))
     (out / "dagger.json").write_text(json.dumps(log, indent=1))
 
@@ -369,12 +433,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:  # pragma: no cover -
                     help="the scripted teacher (docs/training.md)")
     ap.add_argument("--dense-start", type=float, default=d.dense_start_s, metavar="SECONDS",
                     help="keep every step of each episode's first SECONDS (0: off)")
+    ap.add_argument("--student-memory", choices=STUDENT_MEMORIES, default=d.student_memory,
+                    help="reference_filter: the student carries the filter (26), driven by "
+                         "two more outputs (with --teacher smooth; docs/training.md)")
     a = ap.parse_args(argv)
     s = DaggerSettings(seed=a.seed, iterations=a.iterations, configs_per_iter=a.configs_per_iter,
                        worlds=a.worlds, episode_duration=a.episode_duration, epochs=a.epochs,
                        polish_epochs=a.polish_epochs,
                        randomise=not a.no_randomise, teacher=a.teacher,
-                       dense_start_s=a.dense_start,
+                       dense_start_s=a.dense_start, student_memory=a.student_memory,
                        base_overrides={"observation_memory": a.memory})
     return train_dagger(s, a.out)
 

@@ -13,6 +13,13 @@ Two call styles, both deterministic (the mean action; SAC: the squashed mean):
 * ``policy.act(observations)``: the PettingZoo parallel API, ``{agent: obs}`` ->
   ``{agent: action}`` (parameter sharing: the same network for every agent, each
   on its own observation).
+
+A run whose ``config.yaml`` has ``policy_memory`` (``rl.dagger --student-memory
+reference_filter``) is recurrent: the policy keeps each agent's
+:class:`~.reference_memory.ReferenceMemory` state between calls, appends it to the
+observation and steps it with the network's extra outputs; only the rudder is
+returned.  Call :meth:`LearnedPolicy.reset` at the start of every episode (the
+benchmark's rollout does) and give every call the same batch shape.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from .config import ALGOS, TrainConfig, yaml_load
+from .reference_memory import COMMAND_DIM, STATE_DIM, ReferenceMemory
 
 __all__ = ["LearnedPolicy", "find_run_files"]
 
@@ -69,8 +77,9 @@ class LearnedPolicy:
     """A trained model with its observation normalisation, acting deterministically.
 
     Build it with :meth:`load`.  Attributes: ``obs_dim``, ``act_dim``,
-    ``observation_space``, ``action_space`` (those the model was trained on),
-    ``config`` (the run's :class:`~.config.TrainConfig`, or None), ``path``.
+    ``observation_space``, ``action_space`` (those the model was trained on, less the
+    memory's floats if it has one), ``config`` (the run's :class:`~.config.TrainConfig`,
+    or None), ``memory`` (a :class:`~.reference_memory.ReferenceMemory` or None), ``path``.
     """
 
     def __init__(self, model: Any, obs_rms: Any | None = None, *, clip_obs: float = 10.0,
@@ -81,6 +90,12 @@ class LearnedPolicy:
         self.path = path
         self.observation_space = model.observation_space
         self.action_space = model.action_space
+        spec = config.policy_memory if config is not None else None
+        self.memory = None if spec is None else ReferenceMemory.from_dict(spec)
+        self._state: np.ndarray | None = None
+        if self.memory is not None:
+            self.observation_space, self.action_space = _without_memory(
+                self.observation_space, self.action_space)
         self.obs_dim = int(np.prod(self.observation_space.shape))
         self.act_dim = int(np.prod(self.action_space.shape))
         if obs_rms is None:
@@ -89,8 +104,10 @@ class LearnedPolicy:
             self._mean = np.asarray(obs_rms.mean, dtype=np.float64)
             self._scale = 1.0 / np.sqrt(np.asarray(obs_rms.var, dtype=np.float64) + epsilon)
         self._clip = float(clip_obs)
-        self._low = np.asarray(self.action_space.low, dtype=np.float64)
-        self._high = np.asarray(self.action_space.high, dtype=np.float64)
+        self._low = np.asarray(model.action_space.low, dtype=np.float64)
+        self._high = np.asarray(model.action_space.high, dtype=np.float64)
+        self._model_obs_dim = int(np.prod(model.observation_space.shape))
+        self._model_act_dim = int(np.prod(model.action_space.shape))
         self._mean_action = _mean_action_fn(model)
 
     @classmethod
@@ -124,7 +141,8 @@ class LearnedPolicy:
 
     # ------------------------------------------------------------------ api
     def reset(self) -> None:
-        """Start of an episode (the policies here are memoryless: nothing to clear)."""
+        """Start of an episode: the memory's state (if the policy has one) back to 0."""
+        self._state = None
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """The observation as the network saw it in training (VecNormalize statistics)."""
@@ -141,14 +159,26 @@ class LearnedPolicy:
                 f"obs: expected shape (..., {self.obs_dim}), got {obs.shape}"
             )
         lead = obs.shape[:-1]
-        flat = self.normalize(obs.reshape(-1, self.obs_dim))
+        mem = self.memory
+        if mem is not None:
+            if self._state is None:
+                self._state = mem.initial_state(lead)
+            elif self._state.shape[:-1] != lead:
+                raise ValueError(f"obs: this policy carries a memory for a batch of shape "
+                                 f"{self._state.shape[:-1]}, got {lead}; call reset() at "
+                                 "the start of an episode")
+            obs = np.concatenate([obs, mem.features(self._state)], axis=-1)
+        flat = self.normalize(obs.reshape(-1, self._model_obs_dim))
         if self._mean_action is not None:
             actions = self._mean_action(flat)
         else:
             actions, _ = self.model.policy.predict(flat, deterministic=True)
-        actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1, self.act_dim),
-                          self._low, self._high)
-        return actions.reshape(lead + (self.act_dim,))
+        actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1, self._model_act_dim),
+                          self._low, self._high).reshape(lead + (self._model_act_dim,))
+        if mem is not None and self._state is not None:
+            self._state = mem.step(self._state, *mem.decode_command(actions[..., self.act_dim:]))
+            actions = actions[..., :self.act_dim]
+        return actions
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """PettingZoo parallel API: one deterministic action per agent, each from its own
@@ -168,6 +198,22 @@ class LearnedPolicy:
         env = self.config.env if self.config else "?"
         return (f"LearnedPolicy({algo} on {env}, obs_dim={self.obs_dim}, act_dim={self.act_dim}, "
                 f"normalized={self._mean is not None}, path={str(self.path)!r})")
+
+
+def _without_memory(obs_space: Any, act_space: Any) -> tuple[Any, Any]:
+    """The env's spaces of a model whose observation ends with the memory's state and
+    whose action ends with the memory's command (:mod:`.reference_memory`)."""
+    from gymnasium import spaces
+
+    (n_obs,), (n_act,) = obs_space.shape, act_space.shape
+    if n_obs <= STATE_DIM or n_act != 1 + COMMAND_DIM:
+        raise ValueError(f"policy_memory: the model's spaces ({n_obs} observation floats, "
+                         f"{n_act} actions) do not hold the memory's {STATE_DIM} state floats "
+                         f"and {COMMAND_DIM} command outputs beside a rudder")
+    lo, hi = np.asarray(obs_space.low), np.asarray(obs_space.high)
+    return (spaces.Box(lo[:-STATE_DIM], hi[:-STATE_DIM], dtype=obs_space.dtype),
+            spaces.Box(np.asarray(act_space.low)[:1], np.asarray(act_space.high)[:1],
+                       dtype=act_space.dtype))
 
 
 def _mean_action_fn(model: Any) -> Any:

@@ -81,6 +81,10 @@ class SlotSetExtractor(BaseFeaturesExtractor):
     n_slots, message_dim, memory
         K, M and the number of memory floats of the env's layout (``n_slots`` fixed by the config
         key of that name, so that every graph the policy meets has the same K).
+    extra_memory
+        Floats appended after the env's observation by the policy itself (e.g. the
+        state of ``rl/reference_memory.py``), read with the own block and divided by
+        :data:`LOWPASS_SCALES` in turn.
     own_sizes, slot_sizes
         Hidden sizes of the own and per-slot MLPs (the last is the code size).
     relative
@@ -94,12 +98,16 @@ class SlotSetExtractor(BaseFeaturesExtractor):
     def __init__(self, observation_space: gym.spaces.Box, n_slots: int, message_dim: int,
                  memory: int = 0, own_sizes: tuple[int, ...] = (64, 64),
                  slot_sizes: tuple[int, ...] = (32, 32), relative: bool = True,
-                 activation: str = "tanh") -> None:
+                 activation: str = "tanh", extra_memory: int = 0) -> None:
         layout = ObservationLayout(int(n_slots), int(message_dim), int(memory))
-        if observation_space.shape != (layout.obs_dim,):
+        extra = int(extra_memory)
+        if extra < 0:
+            raise ValueError(f"extra_memory: must be >= 0, got {extra_memory!r}")
+        if observation_space.shape != (layout.obs_dim + extra,):
             raise ValueError(
-                f"observation_space: expected shape ({layout.obs_dim},) for n_slots={n_slots}, "
-                f"message_dim={message_dim}, memory={memory}; got {observation_space.shape}"
+                f"observation_space: expected shape ({layout.obs_dim + extra},) for "
+                f"n_slots={n_slots}, message_dim={message_dim}, memory={memory}, "
+                f"extra_memory={extra}; got {observation_space.shape}"
             )
         if layout.n_slots < 1:
             raise ValueError("n_slots: the set encoder needs at least one slot")
@@ -112,20 +120,22 @@ class SlotSetExtractor(BaseFeaturesExtractor):
         super().__init__(observation_space, own_sizes[-1] + 2 * slot_sizes[-1])
         self.layout = layout
         self.relative = bool(relative)
-        n_own = OBS_SLOTS_START + layout.memory
+        self.extra_memory = extra
+        n_own = OBS_SLOTS_START + layout.memory + extra
         n_slot = layout.slot_dim - 1  # the valid flag is the mask, not an input
         self.own_net = _mlp(n_own, own_sizes, acts[activation])
         self.slot_net = _mlp(n_slot, slot_sizes, acts[activation])
-        own_scale = list(OWN_SCALES) + ([MEMORY_SCALE] + list(LOWPASS_SCALES)
+        own_scale = (list(OWN_SCALES) + ([MEMORY_SCALE] + list(LOWPASS_SCALES)
                                          * ((layout.memory - 1) // 2))[:layout.memory]
+                     + (list(LOWPASS_SCALES) * extra)[:extra])
         slot_scale = list(SLOT_SCALES[1:]) + [1.0] * layout.message_dim
         self.register_buffer("own_scale", torch.tensor(own_scale, dtype=torch.float32))
         self.register_buffer("slot_scale", torch.tensor(slot_scale, dtype=torch.float32))
 
     def split(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor,
                                                 torch.Tensor]:
-        """(own (..., 9 + memory), slots (..., K, S - 1), valid (..., K) bool, weight (..., K))
-        scaled, with relative depths where ``relative``."""
+        """(own (..., 9 + memory + extra_memory), slots (..., K, S - 1), valid (..., K) bool,
+        weight (..., K)) scaled, with relative depths where ``relative``."""
         lay = self.layout
         own = torch.cat([obs[..., :OBS_SLOTS_START], obs[..., lay.obs_dim - lay.memory:]],
                         dim=-1)
