@@ -145,6 +145,8 @@ def test_lowpass_memory_is_the_critically_damped_filter_of_the_true_error(backen
     layout = core.layout
     n_f = len(T.LOWPASS_OMEGA)
     assert layout.memory == 1 + 2 * n_f == T.memory_size("integral_lowpass")
+    assert layout.n_lowpass == n_f and core.lowpass.shape[2:] == (n_f, 2)
+    assert T.ObservationLayout(3, 0, 1).n_lowpass == T.ObservationLayout(3, 0, 0).n_lowpass == 0
     assert layout.names[layout.memory_slice] == layout.memory_names
     assert layout.memory_names[:3] == ("integral", "lowpass0", "lowpass0_rate")
     assert layout.memory_index == layout.obs_dim - layout.memory

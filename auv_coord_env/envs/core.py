@@ -224,7 +224,7 @@ class FleetCore:
         # the ``integral`` observation memory (B, N) [m s] (task.integrate_memory) and
         # the ``integral_lowpass`` filters (B, N, F, 2) [m, m/s] (task.step_lowpass)
         self.memory = np.zeros((B, N)) if self.layout.memory else None
-        n_filters = (self.layout.memory - 1) // 2 if self.layout.memory else 0
+        n_filters = self.layout.n_lowpass
         self.lowpass = np.zeros((B, N, n_filters, 2)) if n_filters else None
         self._initialised = False
         self._action_shape = (B, N, self.action_dim)

@@ -514,6 +514,11 @@ class ObservationLayout:
         return self.obs_dim - self.memory
 
     @property
+    def n_lowpass(self) -> int:
+        """Number of low-pass filters in the memory (``integral_lowpass``: F; else 0)."""
+        return (self.memory - 1) // 2 if self.memory else 0
+
+    @property
     def memory_slice(self) -> slice:
         """All memory floats (empty without memory): the integral, then per low-pass
         its output and rate."""
@@ -553,7 +558,7 @@ class ObservationLayout:
     @property
     def memory_names(self) -> tuple[str, ...]:
         """``("integral", "lowpass0", "lowpass0_rate", ...)``, as many as :attr:`memory`."""
-        filters = tuple(n for f in range((self.memory - 1) // 2)
+        filters = tuple(n for f in range(self.n_lowpass)
                         for n in (f"lowpass{f}", f"lowpass{f}_rate"))
         return (("integral",) + filters)[:self.memory]
 

@@ -114,9 +114,12 @@ class DaggerSettings:
 class Student:
     """The student: an SB3 PPO whose actor is trained by regression.
 
-    ``extra_dim``: floats appended to each observation by a ``features`` hook of
-    :func:`train_dagger` (a diagnostic, e.g. ``benchmarks/dagger_oracle.py``); they
-    enter the extractor as more memory floats.  0 (default): the env's observation.
+    ``extra_dim``: floats appended to each observation, read by the extractor as more
+    memory floats (``SlotSetExtractor``'s ``extra_memory``): the state of the student's
+    own memory (``student_memory``, :mod:`.reference_memory`) or those of a ``features``
+    hook of :func:`train_dagger` (a diagnostic, e.g. ``benchmarks/dagger_oracle.py``).
+    ``act_dim``: the outputs, the rudder first (3 with the memory: and its command).
+    Defaults: the env's observation, the rudder only.
     """
 
     def __init__(self, config: EnvConfig, settings: DaggerSettings, extra_dim: int = 0,

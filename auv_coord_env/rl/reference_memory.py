@@ -104,16 +104,20 @@ class ReferenceMemory:
         """The floats the network reads, (..., 2)."""
         return state * FEATURE_SCALE
 
+    def _omega_map(self) -> tuple[float, float]:
+        """(centre, half-width) of the bandwidth range: ``omega = centre + half * a2``."""
+        return 0.5 * (self.omega_max + self.omega_min), 0.5 * (self.omega_max - self.omega_min)
+
     def encode_command(self, theta_f: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """(theta_f [rad], omega [rad/s]) -> the network's outputs (..., 2) (the labels)."""
-        mid, half = 0.5 * (self.omega_max + self.omega_min), 0.5 * (self.omega_max - self.omega_min)
+        mid, half = self._omega_map()
         theta_f, omega = np.broadcast_arrays(np.asarray(theta_f, float), np.asarray(omega, float))
         return np.stack([theta_f / self.theta_scale, (omega - mid) / half], axis=-1)
 
     def decode_command(self, outputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The network's outputs (..., 2), each clipped to [-1, 1] -> (theta_f, omega)."""
         a = np.clip(outputs, -1.0, 1.0)
-        mid, half = 0.5 * (self.omega_max + self.omega_min), 0.5 * (self.omega_max - self.omega_min)
+        mid, half = self._omega_map()
         return self.theta_scale * a[..., 0], mid + half * a[..., 1]
 
     def step(self, state: np.ndarray, theta_f: np.ndarray, omega: np.ndarray) -> np.ndarray:

@@ -126,7 +126,7 @@ class SlotSetExtractor(BaseFeaturesExtractor):
         self.own_net = _mlp(n_own, own_sizes, acts[activation])
         self.slot_net = _mlp(n_slot, slot_sizes, acts[activation])
         own_scale = (list(OWN_SCALES) + ([MEMORY_SCALE] + list(LOWPASS_SCALES)
-                                         * ((layout.memory - 1) // 2))[:layout.memory]
+                                         * layout.n_lowpass)[:layout.memory]
                      + (list(LOWPASS_SCALES) * extra)[:extra])
         slot_scale = list(SLOT_SCALES[1:]) + [1.0] * layout.message_dim
         self.register_buffer("own_scale", torch.tensor(own_scale, dtype=torch.float32))
